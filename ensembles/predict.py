@@ -13,19 +13,21 @@ from .spec import Campaign, Case
 
 
 def predict_case(case: Case) -> Prediction | None:
-    """Linearised-Hertz prediction of a case; ``None`` on a smooth track (no excitation)."""
-    if case.psd is None:
+    """Linearised-Hertz prediction of a case; ``None`` on a smooth track (no excitation) and
+    on the fixed-mesh tracks (fe-discrete, bridge: no frequency-domain model of a vehicle
+    moving over a fixed mesh in this version; the time domain runs them)."""
+    if case.psd is None or hasattr(case.system.track, "fixed_mesh"):
         return None
     return predict(case.system, case.psd, exceedance=case.exceedance)
 
 
 def case_json(case: Case, prediction: Prediction | None) -> dict:
     """CONTRACT mapping of a case with ``index``, ``sweep`` and per wheel ``predicted``."""
-    from taichi_rail.system import assemble
+    from taichi_rail.system import assemble_vehicle_part
 
-    lin = assemble(case.system)
+    _, _, static_loads, _ = assemble_vehicle_part(case.system)
     wheels = []
-    for j, static in enumerate(lin.static_loads):
+    for j, static in enumerate(static_loads):
         entry = {"wheel": j, "static": float(static)}
         if prediction is not None:
             entry["predicted"] = prediction.wheels[j].to_json()

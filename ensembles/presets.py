@@ -4,7 +4,12 @@ from __future__ import annotations
 
 from taichi_rail.excitation import CLASSED_PSDS, GERMAN_AV, make_psd
 from taichi_rail.tracks import PLANNED_TRACK_MODELS, TRACK_MODELS
-from taichi_rail.vehicles import VEHICLE_PRESETS, assemble_train
+from taichi_rail.vehicles import (
+    MOVING_FORCE_PARAMETERS,
+    VEHICLE_PRESETS,
+    MovingForces,
+    assemble_train,
+)
 
 
 def catalogue() -> dict:
@@ -21,6 +26,14 @@ def catalogue() -> dict:
             "static_wheel_loads": [float(x) for x in model.static_loads],
             "wheel_positions": [float(x) for x in model.wheel_x],
         }
+    mf = MovingForces()
+    vehicles[MovingForces.name] = {
+        "source": MovingForces.source,
+        "parameters": {k: {"value": getattr(mf, k), "unit": u, "meaning": m}
+                       for k, (u, m) in MOVING_FORCE_PARAMETERS.items()},
+        "wheelsets": int(mf.count),
+        "static_wheel_loads": [float(x) for x in mf.static_loads],
+        "wheel_positions": [float(x) for x in mf.wheel_x]}
     tracks = {name: {"source": cls.source,
                      "parameters": {k: {"value": p.value, "unit": p.unit, "meaning": p.meaning}
                                     for k, p in cls.PARAMETERS.items()}}
@@ -51,7 +64,9 @@ def format_catalogue(cat: dict) -> str:
     for name, t in cat["tracks"].items():
         lines.append(f"  {name:16s} {t['source']}")
         for k, p in t["parameters"].items():
-            lines.append(f"  {'':16s}   {k:8s} = {p['value']:<12g} [{p['unit']}] {p['meaning']}")
+            value = p["value"]
+            shown = f"{value!s:<12}" if isinstance(value, (bool, str)) else f"{value:<12g}"
+            lines.append(f"  {'':16s}   {k:8s} = {shown} [{p['unit']}] {p['meaning']}")
     lines.append("Irregularity PSDs (one-sided, Omega in rad/m; variance over the band):")
     for name, p in cat["psds"].items():
         band = "[{:.4g}, {:.4g}] rad/m".format(*p["band"])

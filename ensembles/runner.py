@@ -36,12 +36,13 @@ from typing import Any
 
 import numpy as np
 
-from taichi_rail import backend, kernels
-from taichi_rail.initial_state import EnsembleModel, EnsembleState, build_model
-from taichi_rail.integrators import check_dt, get_integrator, stable_dt
+from taichi_rail import backend, fixed_mesh, kernels
+from taichi_rail.initial_state import EnsembleState
+from taichi_rail.integrators import get_integrator
 from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
-from taichi_rail.system import LinearSystem, assemble
+from taichi_rail.system import LinearSystem
 
+from .case_plan import plan_case, realisation_inputs, track_outputs
 from .sampling import ProfileSampler
 
 Progress = Callable[[int, int, int], None]
@@ -111,30 +112,10 @@ class CaseResult:
     outputs: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-TRACK_OUTPUTS = {"beam-fd": ("rail_displacement_max",)}
-"""CONTRACT ``outputs`` recorded per track model (``track.model`` name)."""
-
-
-def track_outputs(track_model: str, summaries: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The per-realisation outputs (R,) of a track model from the per-wheel summaries:
-    ``rail_displacement_max`` [m] is the largest rail displacement at the contact points over
-    the recording window (max over wheels and time; downward positive, from the unloaded
-    state, so it includes the static bowl and the own-weight offset)."""
-    out = {}
-    for name in TRACK_OUTPUTS.get(track_model, ()):
-        if name == "rail_displacement_max" and "rail_max" in summaries:
-            rail = summaries["rail_max"]
-            out[name] = np.max(rail, axis=1) if rail.size else np.zeros(rail.shape[0])
-    return out
-
-
 def time_step(case, lin: LinearSystem | None = None) -> float:
     """The case's time step [s]: ``stable_dt`` for ``"auto"``, else the checked user value
-    (``lin``: the case's assembled system, assembled here when not given)."""
-    lin = lin if lin is not None else assemble(case.system)
-    if case.run.dt == "auto":
-        return stable_dt(lin, case.run.integrator)
-    return check_dt(case.run.dt, lin, case.run.integrator)
+    (:func:`ensembles.case_plan.plan_case`; ``lin`` is accepted for compatibility)."""
+    return plan_case(case).dt
 
 
 def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray) -> np.ndarray:
@@ -166,13 +147,11 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
         ``history`` the kept histories among them) and ``predicted`` is ``None``.
     """
     timer = Timer()
-    lin = assemble(case.system)
-    model: EnsembleModel = build_model(case.system)
+    plan = plan_case(case)
+    model = plan.model
     integ = get_integrator(case.run.integrator)
-    dt = time_step(case, lin)
+    dt, steps, record_from = plan.dt, plan.steps, plan.record_from
     c = case.system.speed
-    steps = math.ceil(case.run.distance / (c * dt) - 1e-9)
-    record_from = math.ceil(case.run.warmup / (c * dt) - 1e-9)
     size = case.ensemble.size if size is None else int(size)
     chunk = case.ensemble.chunk
     level = case.exceedance[0] if case.exceedance is not None else 0.0
@@ -180,7 +159,7 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
     histories = min(case.record.histories, size)
     sampler = ProfileSampler.for_case(case.psd, case.irregularity.terms, model.wheel_x,
                                       steps * c * dt)
-    window = case.run.distance - case.run.warmup
+    window = (min(case.run.distance, plan.record_to * c * dt) - case.run.warmup)
     if case.psd is not None and window < 2.0 * math.pi / case.psd.band[0]:
         warnings.warn(f"case {case.index}: the recording window {window:g} m is shorter than "
                       f"the longest wavelength {2.0 * math.pi / case.psd.band[0]:.0f} m of "
@@ -190,6 +169,7 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
     nw = model.n_w
     first, last = (0, size) if realisations is None else (realisations.start, realisations.stop)
     stats = np.zeros((last - first, nw, N_STATS))
+    track_stats = np.zeros((last - first, plan.n_track_stats))
     unstable = np.zeros(last - first, dtype=bool)
     history = np.full((max(0, min(histories, last) - first), n_hist, nw), np.nan)
     seg = max(1000, math.ceil(steps / SEGMENTS))
@@ -198,12 +178,13 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
         stop = min(last, start + chunk)
         with timer("sampling"):
             profiles = sampler.sample(seed, case.index, range(start, stop))
-            X0 = profiles.x0 + model.wheel_x
-            xi0 = profiles.at(np.broadcast_to(X0, (stop - start, nw)).copy())
-            state = EnsembleState.at_rest(model, xi0)
+            profiles, support = realisation_inputs(plan, case, seed, range(start, stop),
+                                                   profiles, size)
+            state = initial_state(model, profiles, support)
         records = Records.empty(stop - start, nw, histories=max(0, histories - start),
                                 n_hist=n_hist, every=every, level=level,
-                                record_from=record_from)
+                                record_from=record_from, n_track=plan.n_track_stats,
+                                record_to=plan.record_to)
         with timer("integration"):
             while state.step < steps:
                 n = min(seg, steps - state.step)
@@ -212,11 +193,12 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
                 if progress is not None:
                     progress(case.index, done, steps * (last - first))
         stats[start - first:stop - first] = records.stats
+        track_stats[start - first:stop - first] = records.track
         unstable[start - first:stop - first] = _flag_unstable(state, records, model.static_loads)
         if records.history.shape[0]:
             history[start - first:start - first + records.history.shape[0]] = records.history
     predicted = None
-    if case.psd is not None and realisations is None:
+    if case.psd is not None and realisations is None and plan.lin is not None:
         with timer("prediction"):
             from analysis.frequency import predict
 
@@ -227,7 +209,23 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
                       summaries=per_realisation(stats), unstable=unstable, history=history,
                       history_time=(np.arange(n_hist) + 1) * every * dt,
                       predicted=predicted, timing=dict(timer.seconds),
-                      outputs=track_outputs(case.system.track.model, per_realisation(stats)))
+                      outputs=track_outputs(plan, per_realisation(stats), track_stats))
+
+
+def initial_state(model, profiles, support: np.ndarray | None = None) -> EnsembleState:
+    """Static equilibrium of every realisation of a chunk (either kind of model) for its
+    profile grid (irregularity and wheel flats under the wheels at t = 0) and ballast
+    factors ``support`` (R, n_s) of a fixed-mesh track."""
+    R, nw = profiles.values.shape[0], model.n_w
+    X0 = np.broadcast_to(profiles.x0 + model.wheel_x, (R, nw)).copy()
+    xi0 = profiles.at(X0) + profiles.flat_depth(0.0)
+    if not hasattr(model, "mesh"):
+        return EnsembleState.at_rest(model, xi0)
+    y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
+    force = np.ascontiguousarray(model.contact_force(model.compression(y, xi0, 0.0)))
+    sup = None if support is None else np.ascontiguousarray(support, dtype=np.float64)
+    return EnsembleState(y=y, v=np.zeros_like(y), a_prev=np.zeros_like(y), force=force,
+                         support=sup)
 
 
 def _quantiles(x: np.ndarray, extreme: str) -> dict[str, float]:
@@ -349,14 +347,13 @@ def case_layout(case, size: int | None = None, *, predict: bool = True):
     ``ensemble.size``; ``predict``: run the frequency-domain prediction for the store)."""
     from .store import CaseLayout
 
-    model = build_model(case.system)
-    dt = time_step(case)
+    plan = plan_case(case)
+    model, dt, steps = plan.model, plan.dt, plan.steps
     c = case.system.speed
-    steps = math.ceil(case.run.distance / (c * dt) - 1e-9)
     size = case.ensemble.size if size is None else int(size)
     every = case.record.every
     predicted = None
-    if predict and case.psd is not None:
+    if predict and case.psd is not None and plan.lin is not None:
         from analysis.frequency import predict as frequency_predict
 
         pred = frequency_predict(case.system, case.psd, exceedance=case.exceedance)
@@ -428,8 +425,7 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     from . import store
 
     for case in campaign.cases:  # refuse a bad case before running any
-        build_model(case.system)
-        time_step(case)
+        plan_case(case)
     path = Path(out) if out is not None else Path(f"{campaign.name}.zarr")
     chunk = store.store_chunk(campaign)
     layouts = [case_layout(case, size, predict=False) for case in campaign.cases]

@@ -19,11 +19,20 @@ from pathlib import Path
 from typing import Any
 
 from taichi_rail.contact import CONTACT_MODELS, DEFAULT_C_H, HertzContact
+from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
 from taichi_rail.errors import ModelError
 from taichi_rail.excitation import CLASSED_PSDS, PSD_NAMES, TrackPSD, make_psd
 from taichi_rail.system import System
 from taichi_rail.tracks import TRACK_MODELS, make_track, track_class
-from taichi_rail.vehicles import VEHICLE_PRESETS, Train, vehicle_preset
+from taichi_rail.vehicles import (
+    MOVING_FORCE_PARAMETERS,
+    VEHICLE_PRESETS,
+    MovingForces,
+    Train,
+    vehicle_preset,
+)
+
+from .case_plan import PHASE_MODES, Defects, FlatSpec, JointSpec
 
 try:  # Python >= 3.11
     import tomllib
@@ -49,8 +58,15 @@ SECTIONS: dict[str, dict[str, Any]] = {
     "record": {"histories": int, "every": int},
 }
 TOP_LEVEL = set(SECTIONS) | {"vehicle", "train", "track", "defect", "sweep"}
-SWEEPABLE = ("vehicle", "track", "contact", "irregularity", "run", "ensemble", "record")
+SWEEPABLE = ("vehicle", "track", "contact", "irregularity", "run", "ensemble", "record",
+             "defect")
 INTEGRATORS = ("rk4", "zhai")
+INTEGER_TRACK_KEYS = ("nodes", "elements", "elements_per_bay")
+DEFECT_KEYS = {"wheel-flat": {"kind": str, "wheel": int, "length": NUMBER, "depth": NUMBER,
+                              "radius": NUMBER, "phase": (str, int, float)},
+               "dipped-joint": {"kind": str, "position": (str, int, float), "slope": NUMBER,
+                                "half_length": NUMBER},
+               "hung-sleeper": {"kind": str, "sleepers": list, "count": int, "position": str}}
 GENERATORS = ("trig", "fft")
 
 
@@ -111,6 +127,7 @@ class Case:
     exceedance: tuple[float, float] | None
     record: RecordSettings
     raw: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
+    defects: Defects = field(default_factory=Defects)
 
 
 @dataclass(frozen=True)
@@ -129,11 +146,16 @@ def _type_name(t) -> str:
     if isinstance(t, tuple):
         return " or ".join(_type_name(x) for x in t)
     return {str: "a string", int: "an integer", list: "an array", dict: "an inline table",
+            bool: "true or false",
             float: "a number"}[t]
 
 
 def _check_type(key: str, value: Any, expected) -> None:
     types = expected if isinstance(expected, tuple) else (expected,)
+    if bool in types:
+        if not isinstance(value, bool):
+            raise CampaignError(key, value, _type_name(expected))
+        return
     if isinstance(value, bool) or not isinstance(value, types):
         raise CampaignError(key, value, _type_name(expected))
 
@@ -209,10 +231,27 @@ def _vehicle_from_table(name: str, table: Any):
                             exc.allowed) from None
 
 
-def _train(raw: dict) -> Train:
+def _moving_forces(table: dict) -> MovingForces:
+    values = {k: v for k, v in table.items() if k != "preset"}
+    for key, value in values.items():
+        if key not in MOVING_FORCE_PARAMETERS:
+            raise CampaignError(f"vehicle.{key}", value,
+                                f"preset or a parameter of 'moving-force': "
+                                f"{sorted(MOVING_FORCE_PARAMETERS)}")
+        _check_type(f"vehicle.{key}", value, int if key == "count" else NUMBER)
+    try:
+        return MovingForces(**values)
+    except ModelError as exc:
+        raise CampaignError(exc.key, exc.value, exc.allowed) from None
+
+
+def _train(raw: dict) -> Train | MovingForces:
     if "vehicle" in raw and "train" in raw:
         raise CampaignError("train", "both [vehicle] and [[train]]", "one of the two")
     if "vehicle" in raw:
+        table = raw["vehicle"]
+        if isinstance(table, dict) and table.get("preset") == MovingForces.name:
+            return _moving_forces(table)
         return Train((_vehicle_from_table("vehicle", raw["vehicle"]),))
     if "train" not in raw:
         raise CampaignError("vehicle", None, "a [vehicle] table or a [[train]] array")
@@ -256,7 +295,10 @@ def _track(raw: dict):
         if key not in params:
             raise CampaignError(f"track.{key}", value,
                                 f"model or a parameter of track {model!r}: {sorted(params)}")
-        _check_type(f"track.{key}", value, int if key == "nodes" else NUMBER)
+        default = params[key].value
+        expected = (bool if isinstance(default, bool) else str if isinstance(default, str)
+                    else int if key in INTEGER_TRACK_KEYS else NUMBER)
+        _check_type(f"track.{key}", value, expected)
     try:
         return make_track(model, **table)
     except ModelError as exc:
@@ -278,18 +320,22 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
     for section, schema in SECTIONS.items():
         if section in raw:
             _check_section(section, raw[section], schema)
-    if raw.get("defect"):
-        raise CampaignError("defect", raw["defect"],
-                            "no [[defect]] tables: defects (wheel flats, dipped joints, hung "
-                            "sleepers) are not available in this version")
+    defects = _defects(raw.get("defect", []))
     train = _train(raw)
     track = _track(raw)
+    if defects.flats and hasattr(track, "bay"):
+        for f in defects.flats:
+            if isinstance(f.phase, float) and not 0.0 <= f.phase < track.bay:
+                raise CampaignError("defect.phase", f.phase,
+                                    f"'uniform', 'grid' or a number in [0, {track.bay:g}) [m] "
+                                    "(the first impact's offset past the sleeper)")
 
     contact_t = raw.get("contact", {})
     model = contact_t.get("model", "hertz")
     if model not in CONTACT_MODELS:
         raise CampaignError("contact.model", model, f"one of {list(CONTACT_MODELS)}")
-    default_cH = next((v.c_H for v in train.vehicles if v.c_H is not None), DEFAULT_C_H)
+    default_cH = next((v.c_H for v in getattr(train, "vehicles", ()) if v.c_H is not None),
+                      DEFAULT_C_H)
     c_H = _positive("contact.c_H", contact_t.get("c_H", default_cH), "N/m^1.5")
     contact = HertzContact(c_H=c_H, linear=model == "hertz-linear")
 
@@ -371,11 +417,77 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
                 irregularity=Irregularity(generator, terms),
                 run=RunSettings(speed, distance, warmup, integrator, dt),
                 ensemble=EnsembleSettings(size, chunk), exceedance=exceedance,
-                record=RecordSettings(histories, every), raw=raw)
+                record=RecordSettings(histories, every), raw=raw, defects=defects)
+
+
+def _defects(entries: Any) -> Defects:
+    """Parse the ``[[defect]]`` tables (CONTRACT; semantics in :mod:`ensembles.case_plan`)."""
+    if not isinstance(entries, list):
+        raise CampaignError("defect", entries, "an array of tables [[defect]]")
+    flats, joints, hung = [], [], []
+    for i, entry in enumerate(entries):
+        if not isinstance(entry, dict):
+            raise CampaignError(f"defect[{i}]", entry, "a table with kind = ...")
+        kind = entry.get("kind")
+        if kind not in DEFECT_KEYS:
+            raise CampaignError("defect.kind", kind, f"one of {sorted(DEFECT_KEYS)}")
+        schema = DEFECT_KEYS[kind]
+        for key, value in entry.items():
+            if key not in schema:
+                raise CampaignError(f"defect.{key}", value,
+                                    f"a key of a {kind!r} defect: {sorted(schema)}")
+            _check_type(f"defect.{key}", value, schema[key])
+        try:
+            if kind == "wheel-flat":
+                phase = entry.get("phase", "uniform")
+                phase = _mode("defect.phase", phase)
+                shape = {k: entry[k] for k in ("wheel", "length", "depth", "radius")
+                         if k in entry}
+                flats.append(FlatSpec(WheelFlat(**shape), phase))
+            elif kind == "dipped-joint":
+                pos = _mode("defect.position", entry.get("position", "uniform"))
+                joint = JointSpec(pos, float(entry.get("slope", 0.01)),
+                                  float(entry.get("half_length", 0.3)))
+                # validates slope and half_length (and a numeric position)
+                DippedJoint(pos if isinstance(pos, float) else 0.0, joint.slope,
+                            joint.half_length)
+                joints.append(joint)
+            else:
+                if "position" in entry and entry["position"] != "uniform":
+                    raise CampaignError("defect.position", entry["position"],
+                                        "'uniform' (with count)")
+                if "position" in entry and "count" not in entry:
+                    raise CampaignError("defect.position", entry["position"],
+                                        "only with count (random sleepers)")
+                hung.append(HungSleepers(
+                    sleepers=tuple(entry["sleepers"]) if "sleepers" in entry else None,
+                    count=entry.get("count")))
+        except ModelError as exc:
+            if isinstance(exc, CampaignError):
+                raise
+            raise CampaignError(exc.key, exc.value, exc.allowed) from None
+    return Defects(tuple(flats), tuple(joints), tuple(hung))
+
+
+def _mode(key: str, value: Any) -> float | str:
+    if isinstance(value, str):
+        if value not in PHASE_MODES:
+            raise CampaignError(key, value, f"one of {list(PHASE_MODES)} or a number [m]")
+        return value
+    if isinstance(value, bool) or not math.isfinite(value) or value < 0:
+        raise CampaignError(key, value, f"one of {list(PHASE_MODES)} or a number >= 0 [m]")
+    return float(value)
 
 
 def _apply(raw: dict, key: str, value: Any) -> None:
     section, name = key.split(".")
+    if section == "defect":
+        tables = raw.get("defect")
+        if not isinstance(tables, list) or len(tables) != 1:
+            raise CampaignError(f"sweep.{key}", value,
+                                "a swept defect key needs exactly one [[defect]] table")
+        tables[0][name] = value
+        return
     if section == "vehicle" and "vehicle" not in raw:
         raise CampaignError(f"sweep.{key}", value, "a swept vehicle key needs a [vehicle] table")
     table = raw.setdefault(section, {})

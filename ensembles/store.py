@@ -74,7 +74,7 @@ UNITS = {"std": "N", "mean": "N", "max": "N", "min": "N", "loss_of_contact_time"
          "speed": "m/s", "history_force": "N", "history_time": "s", "seconds": "s", "rail_max": "m"}
 OUTPUT_UNITS = {"impact_factor": "1", "bridge_deflection_max": "m", "bridge_moment_max": "N m",
                 "rail_displacement_max": "m", "rail_moment_max": "N m", "pad_force_max": "N",
-                "ballast_force_max": "N", "contact_force_peak": "N"}
+                "ballast_force_max": "N", "contact_force_peak": "N", "impact_factor_moment": "1"}
 """CONTRACT ``outputs`` names and units."""
 PHASES = ("sampling", "integration")
 """Timed phases of a chunk (``runner.Timer`` names) stored in ``chunks/seconds``."""

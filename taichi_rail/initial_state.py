@@ -168,8 +168,15 @@ class EnsembleModel:
                     a[:, i - nv] += self.contact_load[j, s] * P[:, j]
         return a
 
-    def acceleration(self, y: np.ndarray, v: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """Accelerations (R, n) [m/s², rad/s²] for states ``y, v`` (R, n) and forces (R, n_w)."""
+    n_track_stats = 1
+    """Columns of the track statistics (none are recorded for co-moving tracks)."""
+    prescribed = False
+    """Moving forces are only modelled on fixed-mesh tracks."""
+
+    def acceleration(self, y: np.ndarray, v: np.ndarray, P: np.ndarray, t: float = 0.0,
+                     support_scale: np.ndarray | None = None) -> np.ndarray:
+        """Accelerations (R, n) [m/s², rad/s²] for states ``y, v`` (R, n) and forces (R, n_w)
+        (``t`` and ``support_scale``: unused, the interface of fixed-mesh tracks)."""
         nv = self.n_v
         a = np.empty_like(y)
         a[:, :nv] = (self.g_v - y[:, :nv] @ self.A_K.T - v[:, :nv] @ self.A_C.T
@@ -178,16 +185,21 @@ class EnsembleModel:
             a[:, nv:] = self.track_acceleration(y, v, P)
         return a
 
-    def rail_displacement(self, y: np.ndarray) -> np.ndarray:
+    def rail_displacement(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
         """Rail displacement under each wheel ``S^T u`` (R, n_w) [m] for states (R, n)."""
         if self.n_t == 0:
             return np.zeros((y.shape[0], self.n_w))
         u = y[:, self.contact_index]  # (R, n_w, 2)
         return self.contact_weight[:, 0] * u[..., 0] + self.contact_weight[:, 1] * u[..., 1]
 
-    def compression(self, y: np.ndarray, xi: np.ndarray) -> np.ndarray:
+    def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0) -> np.ndarray:
         """Hertz compressions (R, n_w) [m] for states (R, n) and irregularity (R, n_w) [m]."""
         return y[:, self.wheel_dofs] - xi - self.rail_displacement(y)
+
+    def track_record(self, y: np.ndarray, v: np.ndarray, t: float,
+                     support_scale: np.ndarray | None = None) -> None:
+        """No track statistics for co-moving tracks (the rail displacement is per wheel)."""
+        return None
 
     def contact_gradient(self) -> np.ndarray:
         """``d delta / d y`` (n_w, n): +1 at each wheel DOF, ``-S^T`` at the track DOFs."""
@@ -359,6 +371,8 @@ class EnsembleState:
         integrator to the next so that a segment boundary recomputes nothing: segmented
         runs are bitwise identical to one long run.
     step: number of steps taken so far (the global step index of the next step).
+    support: per-realisation ballast factors (R, n_s) of a fixed-mesh track (hung sleepers:
+        0), constant in time; ``None``: all ones.
     """
 
     y: np.ndarray
@@ -366,6 +380,7 @@ class EnsembleState:
     a_prev: np.ndarray
     force: np.ndarray
     step: int = 0
+    support: np.ndarray | None = None
 
     @classmethod
     def at_rest(cls, model: EnsembleModel, xi0: np.ndarray) -> EnsembleState:
@@ -377,7 +392,8 @@ class EnsembleState:
     def copy(self) -> EnsembleState:
         """An independent copy."""
         return EnsembleState(self.y.copy(), self.v.copy(), self.a_prev.copy(),
-                             self.force.copy(), self.step)
+                             self.force.copy(), self.step,
+                             None if self.support is None else self.support.copy())
 
 
 @dataclass(frozen=True)
@@ -393,11 +409,43 @@ class ProfileGrid:
     Attributes
     ----------
     values: (R, n_points) [m], C-contiguous float64. dx: grid step [m]. x0: start [m].
+    flat_phase: wheel flats (excitation of single wheels, SPEC §6): rolled distance [m] at
+        which each wheel's first impact begins, (R, n_w), or ``None`` (no flats).
+    flat_shape: ``(L, d, 2π r)`` [m] per wheel (n_w, 3); a row of zeros: no flat on that
+        wheel.
     """
 
     values: np.ndarray
     dx: float
     x0: float
+    flat_phase: np.ndarray | None = None
+    flat_shape: np.ndarray | None = None
+
+    def flat_wheels(self, n_w: int) -> tuple[bool, ...]:
+        """Which wheels carry a flat (compile-time for the kernel)."""
+        if self.flat_shape is None:
+            return (False,) * n_w
+        return tuple(bool(v) for v in self.flat_shape[:, 0] > 0)
+
+    def flat_arrays(self, R: int, n_w: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(phase (R, n_w), shape (n_w, 3))`` for the kernel (zeros without flats)."""
+        if self.flat_shape is None:
+            return np.zeros((R, n_w)), np.zeros((n_w, 3))
+        return (np.ascontiguousarray(self.flat_phase, dtype=np.float64),
+                np.ascontiguousarray(self.flat_shape, dtype=np.float64))
+
+    def flat_depth(self, distance: float) -> np.ndarray | float:
+        """Radius reductions (R, n_w) [m] of the wheel flats after rolling ``distance`` [m]
+        (0 without flats; numpy path, :func:`~taichi_rail.defects.wheel_flat_depth`)."""
+        if self.flat_shape is None:
+            return 0.0
+        from .defects import wheel_flat_depth
+
+        L, d, circ = self.flat_shape.T
+        on = L > 0
+        f = wheel_flat_depth(distance, np.where(on, L, 1.0), d, circ / (2.0 * np.pi),
+                             self.flat_phase)
+        return np.where(on, f, 0.0)
 
     def check_covers(self, model: EnsembleModel, t_end: float) -> None:
         """Raise ``ValueError`` unless every wheel's stencil stays on the grid up to time

@@ -149,17 +149,16 @@ def max_frequency(lin: LinearSystem) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
-def stable_dt(lin: LinearSystem, integrator: str | Integrator,
-              safety: float = DEFAULT_SAFETY) -> float:
-    """``dt = safety * limit / omega_max`` [s] (see the module docstring for the factor)."""
+def stable_dt_for(omega_max: float, integrator: str | Integrator,
+                  safety: float = DEFAULT_SAFETY) -> float:
+    """``dt = safety * limit / omega_max`` [s] for a known ``omega_max`` [rad/s]."""
     if not 0 < safety <= 1:
         raise ValueError(f"safety = {safety!r} is not allowed: expected 0 < safety <= 1")
-    integ = get_integrator(integrator)
-    return safety * integ.limit / max_frequency(lin)
+    return safety * get_integrator(integrator).limit / omega_max
 
 
-def check_dt(dt: float, lin: LinearSystem, integrator: str | Integrator) -> float:
-    """Return ``dt`` [s] if it is within the stability bound ``limit / omega_max``.
+def check_dt_for(dt: float, omega_max: float, integrator: str | Integrator) -> float:
+    """Return ``dt`` [s] if ``omega_max dt`` is within the integrator's stability limit.
 
     Raises
     ------
@@ -167,15 +166,25 @@ def check_dt(dt: float, lin: LinearSystem, integrator: str | Integrator) -> floa
         With key ``"run.dt"``, naming the bound, ``omega_max`` and the integrator.
     """
     integ = get_integrator(integrator)
-    w = max_frequency(lin)
-    bound = integ.limit / w
+    bound = integ.limit / omega_max
     if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and 0 < dt <= bound):
         raise ModelError("run.dt", dt,
                          f"a time step 0 < dt <= {bound:.4g} s, the stability bound of "
-                         f"{integ.name} (omega_max dt <= {integ.limit}, omega_max = {w:.6g} "
-                         f"rad/s of the linearised system); dt = 'auto' picks "
-                         f"{DEFAULT_SAFETY} of it")
+                         f"{integ.name} (omega_max dt <= {integ.limit}, omega_max = "
+                         f"{omega_max:.6g} rad/s of the linearised system); dt = 'auto' "
+                         f"picks {DEFAULT_SAFETY} of it")
     return float(dt)
+
+
+def stable_dt(lin: LinearSystem, integrator: str | Integrator,
+              safety: float = DEFAULT_SAFETY) -> float:
+    """``dt = safety * limit / omega_max`` [s] (see the module docstring for the factor)."""
+    return stable_dt_for(max_frequency(lin), integrator, safety)
+
+
+def check_dt(dt: float, lin: LinearSystem, integrator: str | Integrator) -> float:
+    """:func:`check_dt_for` with ``omega_max`` of the linearised system ``lin``."""
+    return check_dt_for(dt, max_frequency(lin), integrator)
 
 
 def amplification_matrix(M: np.ndarray, C: np.ndarray, K: np.ndarray,

@@ -20,6 +20,8 @@ COUNT, SUM, SUMSQ, MAX, MIN, LOSS, UPCROSS, ABOVE, RAIL_MAX = range(9)
 first sample: internal state of the up-crossing count); max of the rail displacement under
 the wheel [m] (downward positive, from the unloaded state; 0 on a rigid track)."""
 N_STATS = 9
+RECORD_FOREVER = 2**31 - 1
+"""``record_to`` of a run recorded to its end (the largest step index of the kernels)."""
 
 
 @dataclass
@@ -32,6 +34,10 @@ class Records:
     history: (histories, n_hist, n_w) contact forces [N] (NaN where not reached).
     every: history decimation [steps]. level: up-crossing level above ``P_s`` [N].
     record_from: first step index whose end state is recorded.
+    track: (R, n_track) running maxima of the track model's probes (fixed-mesh tracks:
+        :data:`~taichi_rail.fixed_mesh.PAD_MAX` ...; one unused column otherwise), ``-inf``
+        before the first sample.
+    record_to: the first step index whose end state is no longer recorded (default: none).
     """
 
     stats: np.ndarray
@@ -39,10 +45,17 @@ class Records:
     every: int
     level: float
     record_from: int
+    track: np.ndarray = None  # type: ignore[assignment]
+    record_to: int = RECORD_FOREVER
+
+    def __post_init__(self) -> None:
+        if self.track is None:
+            self.track = np.full((self.stats.shape[0], 1), -np.inf)
 
     @classmethod
     def empty(cls, realisations: int, n_w: int, *, histories: int = 0, n_hist: int = 0,
-              every: int = 1, level: float = 0.0, record_from: int = 0) -> Records:
+              every: int = 1, level: float = 0.0, record_from: int = 0, n_track: int = 1,
+              record_to: int = RECORD_FOREVER) -> Records:
         """Fresh records: zero counts, ``max = -inf``, ``min = +inf``, no previous sample."""
         stats = np.zeros((realisations, n_w, N_STATS))
         stats[..., MAX] = -np.inf
@@ -50,15 +63,19 @@ class Records:
         stats[..., MIN] = np.inf
         stats[..., ABOVE] = -1.0
         history = np.full((min(histories, realisations), n_hist, n_w), np.nan)
-        return cls(stats, history, int(every), float(level), int(record_from))
+        track = np.full((realisations, max(1, int(n_track))), -np.inf)
+        return cls(stats, history, int(every), float(level), int(record_from), track,
+                   int(record_to))
 
     def update(self, step: int, P: np.ndarray, static: np.ndarray, dt: float,
-               rail: np.ndarray | None = None) -> None:
-        """Record the forces ``P`` (R, n_w) [N] and the rail displacements under the wheels
-        ``rail`` (R, n_w) [m] (``None``: zero, a rigid track) at the end of step ``step``
-        (numpy path)."""
+               rail: np.ndarray | None = None, track: np.ndarray | None = None) -> None:
+        """Record the forces ``P`` (R, n_w) [N], the rail displacements under the wheels
+        ``rail`` (R, n_w) [m] (``None``: zero, a rigid track) and the track probes ``track``
+        (R, n_track) at the end of step ``step`` (numpy path)."""
         s = self.stats
-        if step >= self.record_from:
+        if self.record_from <= step < self.record_to:
+            if track is not None:
+                self.track[...] = np.maximum(self.track, track)
             s[..., RAIL_MAX] = np.maximum(s[..., RAIL_MAX], 0.0 if rail is None else rail)
             dP = P - static
             s[..., COUNT] += 1.0

@@ -15,10 +15,14 @@ from .records import Records
 
 def contact_forces(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid,
                    t: float) -> np.ndarray:
-    """Contact forces (R, n_w) [N] for displacements ``y`` (R, n) at time ``t`` [s]."""
+    """Contact forces (R, n_w) [N] for displacements ``y`` (R, n) at time ``t`` [s]
+    (irregularity and wheel flats; the rail under the wheels where they are at ``t``)."""
+    if model.prescribed:
+        return np.broadcast_to(model.static_loads, (y.shape[0], model.n_w)).copy()
     X = profiles.x0 + model.speed * t + model.wheel_x[None, :]
     X = np.broadcast_to(X, (y.shape[0], model.n_w))
-    return model.contact_force(model.compression(y, profiles.at(X)))
+    xi = profiles.at(X) + profiles.flat_depth(model.speed * t)
+    return model.contact_force(model.compression(y, xi, t))
 
 
 def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
@@ -37,19 +41,24 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     profiles.check_covers(model, (state.step + steps) * dt)
     y, v, ap = state.y, state.v, state.a_prev
     P = state.force
+    sc = state.support
+
+    def acc(y, v, P, t):
+        return model.acceleration(y, v, P, t, sc)
+
     for k in range(steps):
         s = state.step + k
         t = s * dt
         t_next = (s + 1) * dt
-        a1 = model.acceleration(y, v, P)
+        a1 = acc(y, v, P, t)
         if integ.name == "rk4":
             h = 0.5 * dt
             y2, v2 = y + h * v, v + h * a1
-            a2 = model.acceleration(y2, v2, contact_forces(model, y2, profiles, t + h))
+            a2 = acc(y2, v2, contact_forces(model, y2, profiles, t + h), t + h)
             y3, v3 = y + h * v2, v + h * a2
-            a3 = model.acceleration(y3, v3, contact_forces(model, y3, profiles, t + h))
+            a3 = acc(y3, v3, contact_forces(model, y3, profiles, t + h), t + h)
             y4, v4 = y + dt * v3, v + dt * a3
-            a4 = model.acceleration(y4, v4, contact_forces(model, y4, profiles, t_next))
+            a4 = acc(y4, v4, contact_forces(model, y4, profiles, t_next), t_next)
             y = y + (dt / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         else:
@@ -60,6 +69,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
             v = v + ((1.0 + phi) * dt) * a1 - (phi * dt) * ap
             ap = a1
         P = contact_forces(model, y, profiles, t_next)
-        records.update(s + 1, P, model.static_loads, dt, model.rail_displacement(y))
+        records.update(s + 1, P, model.static_loads, dt, model.rail_displacement(y, t_next),
+                       model.track_record(y, v, t_next, sc))
     state.y[...], state.v[...], state.a_prev[...], state.force[...] = y, v, ap, P
     state.step += steps

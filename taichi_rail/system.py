@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .contact import HertzContact
-from .errors import check_positive
+from .errors import ModelError, check_positive
 from .tracks.base import TrackMatrices, TrackModel
-from .vehicles import Train, Vehicle, VehicleModel, assemble_train
+from .vehicles import MovingForces, Train, Vehicle, VehicleModel, assemble_train
 
 
 @dataclass(frozen=True)
@@ -24,11 +24,12 @@ class System:
 
     Attributes
     ----------
-    train: the vehicles. track: the track model. contact: the Hertz law.
+    train: the vehicles, or :class:`~taichi_rail.vehicles.MovingForces` (no vehicle DOFs;
+        fixed-mesh tracks only). track: the track model. contact: the Hertz law.
     speed: vehicle speed c [m/s] (> 0).
     """
 
-    train: Train
+    train: Train | MovingForces
     track: TrackModel
     contact: HertzContact
     speed: float
@@ -99,8 +100,31 @@ class LinearSystem:
         return M, C, K, B, v.dof_labels + tuple(f"track:{s}" for s in t.dof_labels)
 
 
+def assemble_vehicle_part(system: System
+                          ) -> tuple[VehicleModel | None, np.ndarray, np.ndarray, bool]:
+    """``(vehicle matrices or None, k_H (n_w,) [N/m], static loads (n_w,) [N], prescribed)``:
+    the vehicle side of ``system`` for any track; moving forces have no matrices and
+    ``prescribed = True`` (their contact forces are the loads)."""
+    if isinstance(system.train, MovingForces):
+        loads = system.train.static_loads
+        return None, np.asarray(system.contact.stiffness(loads), dtype=float), loads, True
+    vm = assemble_train(system.train)
+    k_H = np.asarray(system.contact.stiffness(vm.static_loads), dtype=float)
+    return vm, k_H, vm.static_loads, False
+
+
 def assemble(system: System) -> LinearSystem:
-    """Assemble the linear(ised) pieces of ``system`` (see :class:`LinearSystem`)."""
+    """Assemble the linear(ised) pieces of ``system`` (see :class:`LinearSystem`).
+
+    Raises
+    ------
+    ModelError
+        For moving forces (they have no vehicle matrices; fixed-mesh tracks only).
+    """
+    if isinstance(system.train, MovingForces):
+        raise ModelError("vehicle.preset", "moving-force",
+                         "a vehicle with matrices (moving forces run only on the fixed-mesh "
+                         "tracks fe-discrete and bridge, in the time domain)")
     vm = assemble_train(system.train)
     track = (system.track.matrices(vm.wheel_x, system.speed) if system.track.has_matrices
              else None)

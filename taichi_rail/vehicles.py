@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -199,6 +200,54 @@ class Train:
         for i, gap in enumerate(gaps):
             check_positive(f"train[{i}].gap", gap, "m", allow_zero=True)
         object.__setattr__(self, "gaps", tuple(float(g) for g in gaps))
+
+
+@dataclass(frozen=True)
+class MovingForces:
+    """Constant vertical forces moving at the vehicle speed, with no dynamics (SPEC §4
+    ``moving-force``): the validation load of Frýba's and Warburton's closed forms and of the
+    Eurocode's load models.
+
+    Attributes
+    ----------
+    load: force per axle [N], downward. count: number of forces [-] (>= 1).
+    spacing: distance between consecutive forces [m] (>= 0; the leading force at x = 0,
+        the others behind it at negative x).
+    """
+
+    load: float = 100.0e3
+    count: int = 1
+    spacing: float = 0.0
+
+    name: ClassVar[str] = "moving-force"
+    source: ClassVar[str] = "SPEC §4 (validation: constant moving forces, no vehicle DOFs)"
+
+    def __post_init__(self) -> None:
+        check_positive("vehicle.load", self.load, "N")
+        if (isinstance(self.count, bool) or not isinstance(self.count, (int, np.integer))
+                or self.count < 1):
+            raise ModelError("vehicle.count", self.count, "an integer >= 1")
+        check_positive("vehicle.spacing", self.spacing, "m", allow_zero=True)
+        if self.count > 1 and self.spacing == 0.0:
+            raise ModelError("vehicle.spacing", self.spacing,
+                             "> 0 m when count > 1 (forces at distinct positions)")
+
+    @property
+    def wheel_x(self) -> np.ndarray:
+        """Force positions [m]: 0, −spacing, −2 spacing, … (count,)."""
+        return -float(self.spacing) * np.arange(int(self.count), dtype=float)
+
+    @property
+    def static_loads(self) -> np.ndarray:
+        """The forces [N] (count,)."""
+        return np.full(int(self.count), float(self.load))
+
+
+MOVING_FORCE_PARAMETERS = {
+    "load": ("N", "force per axle"), "count": ("-", "number of forces"),
+    "spacing": ("m", "distance between consecutive forces"),
+}
+"""Campaign fields of the ``moving-force`` preset (unit, meaning)."""
 
 
 @dataclass(frozen=True)

@@ -5,16 +5,19 @@ from __future__ import annotations
 from ..errors import ModelError
 from .base import TrackMatrices, TrackModel, TrackParameter, receptance_from_matrices
 from .beam_fd import BeamFDTrack
+from .bridge import BridgeTrack
 from .discrete_masses import DiscreteMassTrack
+from .fe_discrete import FEDiscreteTrack
 from .rigid import RigidTrack
 
 TRACK_MODELS: dict[str, type[TrackModel]] = {
-    cls.model: cls for cls in (RigidTrack, DiscreteMassTrack, BeamFDTrack)
+    cls.model: cls for cls in (RigidTrack, DiscreteMassTrack, BeamFDTrack, FEDiscreteTrack,
+                               BridgeTrack)
 }
 """Track models available in this version, by campaign ``track.model`` name."""
 
-PLANNED_TRACK_MODELS = ("fe-discrete", "bridge")
-"""Track models of the campaign contract not yet implemented in this version."""
+PLANNED_TRACK_MODELS: tuple[str, ...] = ()
+"""Track models of the campaign contract not yet implemented in this version (none)."""
 
 
 def track_class(model: str) -> type[TrackModel]:
@@ -39,6 +42,7 @@ def make_track(model: str, **parameters) -> TrackModel:
     return track_class(model).from_parameters(**parameters)
 
 
-__all__ = ["TRACK_MODELS", "BeamFDTrack", "DiscreteMassTrack", "RigidTrack", "TrackMatrices",
+__all__ = ["TRACK_MODELS", "BeamFDTrack", "BridgeTrack", "DiscreteMassTrack",
+           "FEDiscreteTrack", "RigidTrack", "TrackMatrices",
            "TrackModel", "TrackParameter", "make_track", "receptance_from_matrices",
            "track_class"]

@@ -191,6 +191,35 @@ class BridgeTrack(TrackModel):
         lam = linalg.eigh(K, M, eigvals_only=True, subset_by_index=[0, int(n) - 1])
         return np.sqrt(lam) / (2 * np.pi)
 
+    # ------------------------------------------------------------------ time domain
+    def fixed_mesh(self):
+        """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of the bridge for the integrators.
+
+        The wheels are on the deck for ``0 <= x < span`` and on rigid approaches elsewhere.
+        The bridge state is the live-load response: its own weight is left out (the model
+        is linear, so the dead-load deflection only adds a constant). Probes: mid-span
+        deflection [m] and mid-span sagging moment [N m]; the rail moment at the wheels is
+        the bridge moment under them.
+        """
+        from ..fixed_mesh import FixedMesh, hermite_coefficients
+
+        M, C, K = self.fe_matrices()
+        h = self.element_length
+        ne = int(self.elements)
+        idx = self._free_index()
+        dofs = np.stack([idx[2 * e:2 * e + 4] for e in range(ne)])
+        EI = self.EI
+        # M(ξ) = -EI w'' with w'' from the Hermite functions: a + b ξ per DOF
+        moment = -EI * np.array([[-6.0 / h**2, 12.0 / h**2], [-4.0 / h, 6.0 / h],
+                                 [6.0 / h**2, -12.0 / h**2], [-2.0 / h, 6.0 / h]])
+        wd, ww = self.midspan_weights()
+        md, mw = self.midspan_moment_weights()
+        return FixedMesh(M=M, K=K, C=C, gravity=np.zeros(self.n_dof), x_start=0.0,
+                         element_length=h, element_dofs=dofs,
+                         shape_coeffs=hermite_coefficients(h), moment_coeffs=moment,
+                         probes=(("bridge_deflection", np.asarray(wd), np.asarray(ww)),
+                                 ("bridge_moment", np.asarray(md), np.asarray(mw))))
+
     # ------------------------------------------------------------------ interpolation
     def _locate(self, x: float) -> tuple[int, float]:
         xv = float(x)
@@ -352,6 +381,26 @@ class BridgeTrack(TrackModel):
                                                options={"xatol": 1e-10 * L})
                 best = max(best, -float(res.fun))
         return best
+
+    def static_midspan_moment_max(self, axle_positions, axle_forces) -> float:
+        """Maximum static mid-span bending moment [N m] (sagging positive) over all positions
+        of the axle group crossing the span, from the exact influence line of a simply
+        supported beam, ``m(x) = min(x, L − x) / 2`` per newton: piecewise linear, so the
+        maximum is at a position where some axle is at 0, L/2 or L (all are tried).
+
+        Parameters: as :meth:`static_midspan_max`.
+        """
+        p = np.atleast_1d(np.asarray(axle_positions, dtype=float))
+        F = np.atleast_1d(np.asarray(axle_forces, dtype=float))
+        if p.shape != F.shape or p.ndim != 1 or p.size == 0:
+            raise ModelError("axle_forces", axle_forces,
+                             "one force [N] per axle position, 1-D, same length")
+        L = float(self.span)
+        rel = p - p.max()
+        cand = (np.array([0.0, 0.5 * L, L])[None, :] - rel[:, None]).ravel()
+        x = cand[:, None] + rel[None, :]
+        m = np.where((x >= 0.0) & (x <= L), 0.5 * np.minimum(x, L - x), 0.0)
+        return float(np.max(m @ F))
 
     # ------------------------------------------------------------------ validation only
     def moving_force_response(self, axle_positions, axle_forces, speed: float, dt: float,

@@ -613,6 +613,48 @@ class FEDiscreteTrack(TrackModel):
         on_node = (xi <= 1e-12) | (xi >= 1.0 - 1e-12)
         return np.where(on_node, 0.0, g)
 
+    # ------------------------------------------------------------------ time domain
+    def fixed_mesh(self):
+        """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of this track for the integrators.
+
+        ``K``/``C``: the rail alone (the pads and ballast are support elements, evaluated
+        per step with the per-realisation ballast factors and, with ``lift_off``, without
+        tension); own weight ``g M r`` on rail and sleepers; the rail moment at the wheels;
+        pad and ballast forces recorded for the sleepers inside the recording window.
+
+        Raises
+        ------
+        ModelError
+            For a non-uniform mesh (odd ``elements_per_bay``: the half-bay overhangs would
+            have other elements than the bays; the kernels need one element length).
+        """
+        from ..fixed_mesh import FixedMesh, polynomial_coefficients
+
+        if not self.uniform_mesh:
+            raise ModelError("track.elements_per_bay", self.elements_per_bay,
+                             "an even number (a uniform mesh, for the time-domain kernels)")
+        zeros = np.zeros(self.n_sleepers)
+        rail = self.assemble(zeros, zeros)
+        full = self.assemble()
+        lay = self._layout
+        L = self.element_length
+        p = self.phi(L)
+        coeffs = polynomial_coefficients(
+            lambda xi: timoshenko_shape_functions(xi, L, p)[0], 3)
+        moment = polynomial_coefficients(
+            lambda xi: -self.EI * timoshenko_shape_functions(xi, L, p)[3], 1)
+        e = np.arange(lay.node_x.size - 1)
+        lo, hi = self.recording_window
+        rec = np.flatnonzero((lay.sleeper_x >= lo) & (lay.sleeper_x <= hi))
+        return FixedMesh(
+            M=rail.M, K=rail.K, C=rail.C, gravity=GRAVITY * full.M @ full.rigid_translation,
+            x_start=0.0, element_length=L, element_dofs=self._element_dofs(e),
+            shape_coeffs=coeffs, moment_coeffs=moment,
+            support_dofs=np.stack([lay.w_dofs[lay.sleeper_nodes], lay.sleeper_dofs], axis=1),
+            support_constants=(self.k_pad, self.c_pad, self.k_ballast, self.c_ballast),
+            lift_off=bool(self.lift_off),
+            record_sleepers=(int(rec[0]), int(rec[-1]) + 1) if rec.size else (0, 0))
+
     # ------------------------------------------------------------------ forces
     def support_forces(self, u: np.ndarray, udot: np.ndarray | None = None,
                        ballast_scale: np.ndarray | None = None,

@@ -43,9 +43,11 @@ def _write(tmp_path, text):
     (('preset = "flat-wagon"', 'preset = "flat-wagon"\nm_c = -1.0'), "vehicle.m_c"),
     (("track_class = 4", "track_class = 4\nband = [0.001, 0.5]"), "irregularity.band"),
     (("track_class = 4", "track_class = 9"), "irregularity.track_class"),
-    (('model = "discrete-masses"', 'model = "fe-discrete"'), "track.model"),
+    (('model = "discrete-masses"', 'model = "slab-track"'), "track.model"),
+    (('model = "discrete-masses"', 'model = "fe-discrete"\nlift_off = 1'), "track.lift_off"),
     (("[run]", "[sweep]\n\"run.speed\" = [10.0, -5.0]\n[run]"), "run.speed"),
-    (("[run]", "[[defect]]\nkind = \"wheel-flat\"\n[run]"), "defect"),
+    (("[run]", "[[defect]]\nkind = \"wheel-flat\"\nphase = \"late\"\n[run]"), "defect.phase"),
+    (("[run]", "[[defect]]\nkind = \"crack\"\n[run]"), "defect.kind"),
     (("warmup = 800.0", "warmup = 1600.0"), "run.warmup"),
 ])
 def test_bad_campaign_exit_2_one_line_naming_key(tmp_path, capsys, edit, key):

@@ -1,0 +1,319 @@
+"""From a campaign case to what the integrators run: the model, the time step, the recording
+window, the per-realisation defect inputs and the track outputs.
+
+Co-moving tracks (rigid, discrete-masses, beam-fd) keep the rules of issue 3: the profile
+starts under the wheels, statistics from ``run.warmup`` to ``run.distance``.
+
+Fixed-mesh tracks (choices written down here, where the thesis is silent):
+
+* ``fe-discrete``: the wheels start on the rail and the recording window begins when the
+  **rear wheel reaches** ``record_margin`` (15 m), i.e. the leading wheel starts at
+  ``record_margin − run.warmup − wheel_x.min()``; ``run.warmup`` must leave the rear wheel
+  on the rail (``<= record_margin``) and the run must end before the leading wheel passes
+  ``length − record_margin``. Pad and ballast maxima cover the sleepers inside the margins.
+* ``bridge``: the leading wheel starts ``run.warmup`` before the deck (on the rigid
+  approach, where the vehicle settles on the irregular profile); the deck starts at 0.
+  ``impact_factor`` = max mid-span deflection over the run / the maximum static mid-span
+  deflection of the same axle loads over all positions (SPEC §5.5); ``impact_factor_moment``
+  the same for the mid-span moment (an added output name).
+* Defects (``fe-discrete`` only in this version), drawn per realisation from
+  ``default_rng([seed, case, realisation, DEFECT_STREAM])`` (a stream of their own, so adding
+  a defect never changes a profile):
+
+  - ``wheel-flat``: the first impact (the flat's first contact, ``s = 0``) falls ``phase``
+    [m] past sleeper ``k0``, the first sleeper at least half a bay ahead of the flatted
+    wheel when recording starts; ``phase`` = a number in ``[0, bay)``, ``"uniform"`` (random
+    in the bay) or ``"grid"`` (realisation ``r`` of ``size`` at ``r · bay / size``: a phase
+    study in one ensemble; an added value). The recording window then ends just before the
+    second impact (one circumference later), so the statistics are those of one impact at
+    a known position in the bay.
+  - ``dipped-joint``: apex ``position`` [m] from the left rail end, or ``"uniform"`` /
+    ``"grid"`` within the bay that starts at the sleeper nearest mid-track. The dip is added
+    to the profile on a grid of at most 2 cm.
+  - ``hung-sleeper``: ``sleepers = [...]`` (indices from the left), or ``count`` consecutive
+    sleepers drawn uniformly among those inside the recording margins.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from taichi_rail import fixed_mesh
+from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
+from taichi_rail.errors import ModelError
+from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
+from taichi_rail.integrators import check_dt_for, get_integrator, stable_dt_for
+from taichi_rail.records import RECORD_FOREVER
+from taichi_rail.system import LinearSystem, assemble
+from taichi_rail.tracks.bridge import BridgeTrack
+from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+
+DEFECT_STREAM = 7919
+"""Fourth entry of the defect generator's seed sequence ``[seed, case, realisation, 7919]``."""
+
+JOINT_GRID = 0.02
+"""Largest profile grid step [m] when a dipped joint is added (15 points per 0.3 m ramp)."""
+
+PHASE_MODES = ("uniform", "grid")
+
+
+@dataclass(frozen=True)
+class FlatSpec:
+    """A ``wheel-flat`` table: the :class:`~taichi_rail.defects.WheelFlat` shape and its
+    ``phase`` (a number [m] in the bay, ``"uniform"`` or ``"grid"``)."""
+
+    flat: WheelFlat
+    phase: float | str = "uniform"
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """A ``dipped-joint`` table: apex ``position`` [m] or ``"uniform"``/``"grid"``."""
+
+    position: float | str
+    slope: float = 0.01
+    half_length: float = 0.3
+
+
+@dataclass(frozen=True)
+class Defects:
+    """The defects of a case (any number of each kind)."""
+
+    flats: tuple[FlatSpec, ...] = ()
+    joints: tuple[JointSpec, ...] = ()
+    hung: tuple[HungSleepers, ...] = ()
+
+    def __bool__(self) -> bool:
+        return bool(self.flats or self.joints or self.hung)
+
+
+@dataclass(frozen=True)
+class CasePlan:
+    """What the runner integrates for one case.
+
+    Attributes
+    ----------
+    model: an ``EnsembleModel`` (co-moving tracks) or a ``MeshEnsembleModel``.
+    lin: the linearised system (co-moving tracks; ``None`` on a fixed mesh).
+    dt [s], steps, record_from, record_to: the step, the number of steps and the recording
+    window (step indices whose end state is recorded: ``record_from <= s < record_to``).
+    track_model: ``track.model``. x_lead0: the leading wheel's mesh coordinate at t = 0 [m]
+    (fixed mesh). flat_sleeper, joint_sleeper: the sleepers the defect positions refer to.
+    static_max: maximum static mid-span deflection [m] and moment [N m] (bridge).
+    """
+
+    model: Any
+    lin: LinearSystem | None
+    dt: float
+    steps: int
+    record_from: int
+    record_to: int
+    track_model: str
+    x_lead0: float | None = None
+    flat_sleeper: int | None = None
+    joint_sleeper: int | None = None
+    static_max: tuple[float, float] | None = None
+    defects: Defects = field(default_factory=Defects)
+
+    @property
+    def n_track_stats(self) -> int:
+        """Columns of the track statistics."""
+        return self.model.n_track_stats
+
+
+def omega_max(plan_model: Any, lin: LinearSystem | None) -> float:
+    """The stability bound's ``omega_max`` [rad/s] for either kind of model."""
+    from taichi_rail.integrators import max_frequency
+
+    return max_frequency(lin) if lin is not None else fixed_mesh.max_frequency(plan_model)
+
+
+def plan_case(case) -> CasePlan:
+    """The :class:`CasePlan` of a campaign case (see the module docstring).
+
+    Raises
+    ------
+    ModelError
+        For a track that cannot be integrated, a ``run.dt`` above the stability bound,
+        ``run.warmup``/``run.distance`` that put a wheel off an ``fe-discrete`` rail, or
+        defects on a track other than ``fe-discrete``.
+    """
+    system, run = case.system, case.run
+    defects: Defects = getattr(case, "defects", Defects())
+    track = system.track
+    c = system.speed
+    if not hasattr(track, "fixed_mesh"):
+        if defects:
+            raise ModelError("defect.kind", _first_kind(defects),
+                             "defects on the fe-discrete track only (this version)")
+        lin = assemble(system)
+        model = build_model(system)
+        dt = _time_step(run, omega_max(model, lin))
+        steps = math.ceil(run.distance / (c * dt) - 1e-9)
+        return CasePlan(model, lin, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9),
+                        RECORD_FOREVER, track.model, defects=defects)
+    if defects and not isinstance(track, FEDiscreteTrack):
+        raise ModelError("defect.kind", _first_kind(defects),
+                         "defects on the fe-discrete track only (this version)")
+    wx = _wheel_x(system)
+    if isinstance(track, FEDiscreteTrack):
+        lo, hi = track.recording_window
+        x_lead0 = lo - float(wx.min()) - run.warmup
+        if x_lead0 + float(wx.min()) < 0.0:
+            raise ModelError("run.warmup", run.warmup,
+                             f"<= record_margin = {lo:g} m on fe-discrete (recording starts "
+                             "when the rear wheel reaches record_margin; the wheels start "
+                             "on the rail)")
+        if x_lead0 + run.distance > hi + 1e-9:
+            raise ModelError("run.distance", run.distance,
+                             f"<= {hi - x_lead0:.6g} m on this fe-discrete track (the leading "
+                             f"wheel must stay within length - record_margin = {hi:g} m)")
+    else:
+        x_lead0 = -float(run.warmup)
+    model = fixed_mesh.build_mesh_model(system, x_lead0=x_lead0)
+    dt = _time_step(run, omega_max(model, None))
+    steps = math.ceil(run.distance / (c * dt) - 1e-9)
+    record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
+    record_to = RECORD_FOREVER
+    flat_sleeper = joint_sleeper = None
+    static_max = None
+    if isinstance(track, FEDiscreteTrack):
+        sx = track.bay * (0.5 + np.arange(track.n_sleepers))
+        if defects.flats:
+            f0 = defects.flats[0]
+            at_start = x_lead0 + run.warmup + wx[f0.flat.wheel]
+            flat_sleeper = int(np.searchsorted(sx, at_start + 0.5 * track.bay))
+            if flat_sleeper >= sx.size:
+                raise ModelError("run.warmup", run.warmup, "a run whose flatted wheel meets a "
+                                 "sleeper inside the recording window")
+            end = sx[flat_sleeper] + f0.flat.circumference - 0.05
+            record_to = math.ceil((end - x_lead0 - wx[f0.flat.wheel]) / (c * dt) - 1e-9)
+            last = sx[flat_sleeper] + track.bay + f0.flat.length
+            if x_lead0 + wx[f0.flat.wheel] + run.distance < last:
+                raise ModelError("run.distance", run.distance,
+                                 f">= {last - x_lead0 - wx[f0.flat.wheel]:.4g} m (the flatted "
+                                 "wheel must pass its first impact in any phase)")
+        if defects.joints:
+            joint_sleeper = int(np.argmin(np.abs(sx - 0.5 * track.length)))
+    if isinstance(track, BridgeTrack):
+        P = model.static_loads
+        static_max = (track.static_midspan_max(wx, P), track.static_midspan_moment_max(wx, P))
+    return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
+                    flat_sleeper, joint_sleeper, static_max, defects)
+
+
+def _first_kind(defects: Defects) -> str:
+    if defects.flats:
+        return "wheel-flat"
+    return "dipped-joint" if defects.joints else "hung-sleeper"
+
+
+def _wheel_x(system) -> np.ndarray:
+    from taichi_rail.system import assemble_vehicle_part
+
+    vm, _, _, prescribed = assemble_vehicle_part(system)
+    return np.asarray(system.train.wheel_x if prescribed else vm.wheel_x, dtype=float)
+
+
+def _time_step(run, w: float) -> float:
+    if run.dt == "auto":
+        return stable_dt_for(w, run.integrator)
+    return check_dt_for(run.dt, w, get_integrator(run.integrator))
+
+
+def _phase(mode: float | str, r: int, size: int, bay: float, rng: np.random.Generator) -> float:
+    if mode == "uniform":
+        return float(rng.uniform(0.0, bay))
+    if mode == "grid":
+        return bay * r / size
+    return float(mode)
+
+
+def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
+                       profiles: ProfileGrid, size: int
+                       ) -> tuple[ProfileGrid, np.ndarray | None]:
+    """The chunk's profile grid with the defects added (wheel flats, dipped joints) and its
+    ballast factors (R, n_s) (``None`` without hung sleepers); ``size`` is the case's number
+    of realisations (for ``"grid"`` phases)."""
+    d = plan.defects
+    if not d:
+        return profiles, None
+    track = case.system.track
+    model = plan.model
+    R = len(realisations)
+    rngs = [np.random.default_rng([int(seed), int(case.index), int(r), DEFECT_STREAM])
+            for r in realisations]
+    bay = track.bay
+    sx = bay * (0.5 + np.arange(track.n_sleepers))
+    flat_phase = flat_shape = None
+    if d.flats:
+        flat_phase = np.zeros((R, model.n_w))
+        flat_shape = np.zeros((model.n_w, 3))
+        for spec in d.flats:
+            f = spec.flat
+            if f.wheel >= model.n_w:
+                raise ModelError("defect.wheel", f.wheel, f"a wheel index < {model.n_w}")
+            flat_shape[f.wheel] = (f.length, f.depth, f.circumference)
+            x_wheel0 = plan.x_lead0 + model.wheel_x[f.wheel]
+            for i, r in enumerate(realisations):
+                off = _phase(spec.phase, r, size, bay, rngs[i])
+                flat_phase[i, f.wheel] = sx[plan.flat_sleeper] + off - x_wheel0
+    values, dx, x0 = profiles.values, profiles.dx, profiles.x0
+    if d.joints:
+        dxf = min(dx, JOINT_GRID)
+        span = float(-np.min(model.wheel_x))
+        x0f = 2.0 * dxf + span
+        travel = (profiles.values.shape[1] - 1) * dx - x0
+        nf = int(math.floor((x0f + travel) / dxf)) + 1
+        Xf = np.arange(nf) * dxf  # new profile coordinates
+        old = Xf - x0f + x0
+        values = catmull_rom(values, np.broadcast_to(old / dx, (R, nf)))
+        mesh_x = Xf - x0f + plan.x_lead0
+        for spec in d.joints:
+            for i, r in enumerate(realisations):
+                pos = (spec.position if isinstance(spec.position, float)
+                       else sx[plan.joint_sleeper]
+                       + _phase(spec.position, r, size, bay, rngs[i]))
+                values[i] += DippedJoint(pos, spec.slope, spec.half_length).xi(mesh_x)
+        dx, x0 = dxf, x0f
+    support = None
+    if d.hung:
+        lo, hi = track.recording_window
+        inside = np.flatnonzero((sx >= lo) & (sx <= hi))
+        support = np.ones((R, track.n_sleepers))
+        for h in d.hung:
+            for i in range(R):
+                drawn = h.draw(rngs[i], track.n_sleepers, int(inside[0]), int(inside[-1]))
+                bad = [s for s in drawn.sleepers if s >= track.n_sleepers]
+                if bad:
+                    raise ModelError("defect.sleepers", list(drawn.sleepers),
+                                     f"sleeper indices < {track.n_sleepers}")
+                support[i, list(drawn.sleepers)] = 0.0
+    grid = ProfileGrid(np.ascontiguousarray(values), dx, x0, flat_phase, flat_shape)
+    return grid, support
+
+
+def track_outputs(plan: CasePlan, summaries: dict[str, np.ndarray],
+                  track_stats: np.ndarray) -> dict[str, np.ndarray]:
+    """CONTRACT ``outputs`` (R,) per track model (see the module docstring)."""
+    out: dict[str, np.ndarray] = {}
+    rail = summaries.get("rail_max")
+    if plan.track_model in ("beam-fd", "fe-discrete") and rail is not None:
+        out["rail_displacement_max"] = (np.max(rail, axis=1) if rail.size
+                                        else np.zeros(rail.shape[0]))
+    if plan.track_model == "fe-discrete":
+        out["pad_force_max"] = track_stats[:, fixed_mesh.PAD_MAX]
+        out["ballast_force_max"] = track_stats[:, fixed_mesh.BALLAST_MAX]
+        out["rail_moment_max"] = track_stats[:, fixed_mesh.RAIL_MOMENT_MAX]
+    if plan.track_model == "bridge":
+        base = fixed_mesh.N_TRACK_STATS_BASE
+        w, m = track_stats[:, base], track_stats[:, base + 1]
+        out["bridge_deflection_max"] = w
+        out["bridge_moment_max"] = m
+        out["impact_factor"] = w / plan.static_max[0]
+        out["impact_factor_moment"] = m / plan.static_max[1]
+    return out

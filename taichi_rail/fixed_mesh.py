@@ -1,0 +1,487 @@
+"""Tracks on a mesh fixed in space, and the time-domain problem of a vehicle moving over one.
+
+``fe-discrete`` (thesis Ch. 6) and ``bridge`` (Ch. 7) do not travel with the vehicle: the
+wheels move over a fixed finite-element mesh, so the rail displacement under wheel ``j`` and
+the consistent nodal load of its contact force come from the shape functions of the element
+the wheel is on at that instant (SPEC §5.4). A track describes itself to the integrators by a
+:class:`FixedMesh`; :func:`build_mesh_model` couples it with the vehicle into a
+:class:`MeshEnsembleModel`, which has the same interface as
+:class:`~taichi_rail.initial_state.EnsembleModel` with the time ``t`` added where the wheel
+positions matter (the numpy reference integrates it; the Taichi kernel uses
+:class:`~taichi_rail.kernels.MeshTrackHook`).
+
+Equations (track part, ``n_t`` DOFs, downward positive, from the unstressed state):
+``M u'' = f_g - K u - C u' - f_s(u, u') + Σ_j N(x_j(t)) P_j`` with the consistent (banded) mass
+``M``, the linear stiffness ``K`` and damping ``C`` of everything but the support elements,
+the own weight ``f_g``, the support elements' forces ``f_s`` (pads between rail node and sleeper,
+ballast between sleeper and ground, per-realisation ballast factors for hung sleepers, no
+tension with ``lift_off``) and the shape functions ``N`` of the element under wheel ``j``. A
+wheel off the mesh (the bridge's rigid approaches) rolls on rigid ground: no rail displacement,
+no load. ``M`` is factorised once (banded Cholesky) and solved per stage.
+
+Moving forces (``prescribed``): the contact forces are the constant loads, with no vehicle
+DOFs (SPEC §4 ``moving-force``, for validation against Frýba's series).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import scipy.linalg
+
+from .contact import static_compression
+from .errors import ModelError
+from .initial_state import ROUNDOFF_FLOOR, to_band
+
+PAD_MAX, BALLAST_MAX, RAIL_MOMENT_MAX = range(3)
+"""Columns of the track statistics (R, 3 + n_probes): max pad and ballast force [N] over the
+recorded sleepers, max sagging rail moment under any wheel on the mesh [N m]; then the max of
+each probe (:attr:`FixedMesh.probes`)."""
+N_TRACK_STATS_BASE = 3
+
+
+@dataclass(frozen=True)
+class FixedMesh:
+    """A fixed-mesh track as the integrators see it (all SI).
+
+    Attributes
+    ----------
+    M, K, C: consistent mass, linear stiffness and damping (n_t, n_t) without the support
+        elements; symmetric, banded with half-bandwidth ``band``.
+    gravity: own-weight load [N, N m], (n_t,).
+    x_start: track coordinate of the mesh's first node [m]. element_length: l [m] (uniform).
+    element_dofs: the element DOFs ``(w1, θ1, w2, θ2)`` (n_e, 4), -1 where constrained.
+    shape_coeffs: (4, 4): ``N_k(ξ) = Σ_p shape_coeffs[k, p] ξ^p`` [-, m], ``ξ`` in [0, 1].
+    moment_coeffs: (4, 2): sagging moment ``M(ξ) = Σ_k (a_k + b_k ξ) u_k`` [N m per DOF].
+    support_dofs: (n_s, 2) int, rail ``w`` DOF and sleeper DOF of each support.
+    support_constants: ``(k_pad, c_pad, k_ballast, c_ballast)`` [N/m, N s/m, N/m, N s/m].
+    lift_off: pad and ballast carry no tension.
+    record_sleepers: ``(first, stop)`` range of supports whose forces are recorded.
+    probes: ``(name, dofs, weights)`` linear functionals of the track state whose max is
+        recorded (e.g. the bridge's mid-span deflection [m] and moment [N m]).
+    length: mesh length [m] (the wheels are on it for ``0 <= x - x_start < length``).
+    """
+
+    M: np.ndarray
+    K: np.ndarray
+    C: np.ndarray
+    gravity: np.ndarray
+    x_start: float
+    element_length: float
+    element_dofs: np.ndarray
+    shape_coeffs: np.ndarray
+    moment_coeffs: np.ndarray
+    support_dofs: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), dtype=np.int64))
+    support_constants: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    lift_off: bool = False
+    record_sleepers: tuple[int, int] = (0, 0)
+    probes: tuple[tuple[str, np.ndarray, np.ndarray], ...] = ()
+
+    @property
+    def n_t(self) -> int:
+        """Track DOFs."""
+        return self.M.shape[0]
+
+    @property
+    def n_e(self) -> int:
+        """Elements."""
+        return self.element_dofs.shape[0]
+
+    @property
+    def n_s(self) -> int:
+        """Support elements (sleepers)."""
+        return self.support_dofs.shape[0]
+
+    @property
+    def length(self) -> float:
+        """Mesh length [m]."""
+        return self.n_e * self.element_length
+
+    @cached_property
+    def mass_inverse(self) -> np.ndarray:
+        """``M⁻¹`` (n_t, n_t), dense (numpy reference path only)."""
+        return np.linalg.inv(self.M)
+
+    @property
+    def band(self) -> int:
+        """Half-bandwidth of M, K, C and of the support elements."""
+        b = 0
+        for A in (self.M, self.K, self.C):
+            i, k = np.nonzero(A)
+            if i.size:
+                b = max(b, int(np.max(np.abs(i - k))))
+        if self.n_s:
+            b = max(b, int(np.max(np.abs(self.support_dofs[:, 0] - self.support_dofs[:, 1]))))
+        return b
+
+    def cholesky_band(self) -> np.ndarray:
+        """The banded Cholesky factor ``M = L Lᵀ`` in the kernel's storage (n_t, 2p + 1):
+        column ``q < p``: ``L[i, i - p + q]`` (0 outside); column ``p``: ``1 / L[i, i]``;
+        column ``p + q`` (q = 1..p): ``L[i + q, i]`` (0 outside)."""
+        p, n = self.band, self.n_t
+        ab = np.zeros((p + 1, n))  # lower form for cholesky_banded
+        for d in range(p + 1):
+            ab[d, :n - d] = np.diagonal(self.M, offset=-d)
+        Lb = scipy.linalg.cholesky_banded(ab, lower=True)  # Lb[d, i] = L[i + d, i]
+        out = np.zeros((n, 2 * p + 1))
+        for q in range(p):
+            d = p - q
+            out[d:, q] = Lb[d, :n - d]
+        out[:, p] = 1.0 / Lb[0]
+        for q in range(1, p + 1):
+            out[:n - q, p + q] = Lb[q, :n - q]
+        return out
+
+    def weights_at(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Element DOFs (…, 4) (clamped to 0 where unused), shape-function weights (…, 4) and
+        moment weights (…, 4) at track coordinates ``x`` [m] (zero weights off the mesh and
+        on constrained DOFs)."""
+        x = np.asarray(x, dtype=float)
+        s = (x - self.x_start) / self.element_length
+        e = np.floor(s).astype(np.int64)
+        on = (e >= 0) & (e < self.n_e)
+        ec = np.clip(e, 0, self.n_e - 1)
+        xi = np.where(on, s - ec, 0.0)
+        powers = xi[..., None] ** np.arange(4)
+        N = np.einsum("...p,kp->...k", powers, self.shape_coeffs)
+        Mw = self.moment_coeffs[:, 0] + xi[..., None] * self.moment_coeffs[:, 1]
+        dofs = self.element_dofs[ec]
+        use = on[..., None] & (dofs >= 0)
+        return (np.where(use, dofs, 0), np.where(use, N, 0.0), np.where(use, Mw, 0.0))
+
+    def support_forces(self, u: np.ndarray, v: np.ndarray, scale: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Compressive pad and ballast forces (R, n_s) [N] for track states (R, n_t) and
+        ballast factors (R, n_s); no tension with ``lift_off`` (same rules as
+        :meth:`~taichi_rail.tracks.fe_discrete.FEDiscreteTrack.support_forces`)."""
+        kp, cp, kb, cb = self.support_constants
+        r, z = self.support_dofs[:, 0], self.support_dofs[:, 1]
+        dp, vp = u[:, r] - u[:, z], v[:, r] - v[:, z]
+        db, vb = u[:, z], v[:, z]
+        pad = kp * dp + cp * vp
+        bal = scale * (kb * db + cb * vb)
+        if self.lift_off:
+            pad = np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0)
+            bal = np.where(db > 0.0, np.maximum(bal, 0.0), 0.0)
+        return pad, bal
+
+    def support_stiffness(self, scale: np.ndarray, pad_on: np.ndarray | None = None,
+                          ballast_on: np.ndarray | None = None) -> np.ndarray:
+        """``K`` plus the support springs (n_t, n_t) for ballast factors ``scale`` (n_s,) and
+        the active elements (default all)."""
+        kp, _, kb, _ = self.support_constants
+        K = self.K.copy()
+        ps = np.ones(self.n_s) if pad_on is None else pad_on.astype(float)
+        bs = scale * (1.0 if ballast_on is None else ballast_on.astype(float))
+        r, z = self.support_dofs[:, 0], self.support_dofs[:, 1]
+        np.add.at(K, (r, r), kp * ps)
+        np.add.at(K, (z, z), kp * ps + kb * bs)
+        np.add.at(K, (r, z), -kp * ps)
+        np.add.at(K, (z, r), -kp * ps)
+        free = z[(ps == 0) & (bs == 0)]  # a sleeper held by nothing: hold it at 0
+        K[free, :] = 0.0
+        K[:, free] = 0.0
+        K[free, free] = 1.0
+        return K
+
+
+@dataclass(frozen=True)
+class MeshEnsembleModel:
+    """A vehicle (or moving forces) on a :class:`FixedMesh`: the arrays both integrators use.
+
+    Attributes: as :class:`~taichi_rail.initial_state.EnsembleModel` for the vehicle part
+    (``n_v``, ``wheel_dofs``, ``A_K``, ``A_C``, ``g_v``, ``W``, ``wheel_x``, ``static_loads``,
+    ``k_H``, ``delta_s``, ``c_H``, ``linear``, ``speed``), plus ``mesh``; ``x_lead0``, the
+    leading wheel's track coordinate at ``t = 0`` [m]; ``prescribed`` (moving forces: the
+    contact forces are the static loads); ``M_v``, ``K_v`` (vehicle mass and stiffness, for
+    the stability bound); ``n_t`` and ``n_w``.
+    """
+
+    n_v: int
+    n_t: int
+    n_w: int
+    wheel_dofs: np.ndarray
+    A_K: np.ndarray
+    A_C: np.ndarray
+    g_v: np.ndarray
+    W: np.ndarray
+    M_v: np.ndarray
+    K_v: np.ndarray
+    wheel_x: np.ndarray
+    static_loads: np.ndarray
+    k_H: np.ndarray
+    delta_s: np.ndarray
+    c_H: float
+    linear: bool
+    speed: float
+    mesh: FixedMesh
+    x_lead0: float
+    prescribed: bool = False
+
+    @property
+    def n(self) -> int:
+        """State size per realisation ``n_v + n_t``."""
+        return self.n_v + self.n_t
+
+    @property
+    def n_track_stats(self) -> int:
+        """Columns of the track statistics (:data:`PAD_MAX` …, then the probes)."""
+        return N_TRACK_STATS_BASE + len(self.mesh.probes)
+
+    def wheel_positions(self, t: float) -> np.ndarray:
+        """Track coordinates of the wheels at time ``t`` [s], (n_w,) [m]."""
+        return self.x_lead0 + self.speed * t + self.wheel_x
+
+    def contact_force(self, delta: np.ndarray) -> np.ndarray:
+        """Contact forces [N] for compressions ``delta`` (…, n_w) [m]."""
+        if self.prescribed:
+            return np.broadcast_to(self.static_loads, np.shape(delta)).copy()
+        if self.linear:
+            return self.static_loads + self.k_H * (delta - self.delta_s)
+        d = np.maximum(delta, 0.0)
+        return self.c_H * d * np.sqrt(d)
+
+    def contact_slope(self, delta: np.ndarray) -> np.ndarray:
+        """``dP/d delta`` [N/m] (0 for prescribed forces)."""
+        if self.prescribed:
+            return np.zeros(np.shape(delta))
+        if self.linear:
+            return np.broadcast_to(self.k_H, np.shape(delta)).copy()
+        return 1.5 * self.c_H * np.sqrt(np.maximum(delta, 0.0))
+
+    def contact_matrix(self, t: float) -> np.ndarray:
+        """``S`` (n_t, n_w) at time ``t``: rail displacements ``Sᵀ u``, nodal loads ``S P``."""
+        dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t))
+        S = np.zeros((self.n_t, self.n_w))
+        for j in range(self.n_w):
+            np.add.at(S[:, j], dofs[j], N[j])
+        return S
+
+    def rail_displacement(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Rail displacement under each wheel (R, n_w) [m] at time ``t`` [s]."""
+        dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t))
+        u = y[:, self.n_v:]
+        return np.einsum("jk,rjk->rj", N, u[:, dofs])
+
+    def rail_moment(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Sagging rail moment under each wheel (R, n_w) [N m] (0 off the mesh)."""
+        dofs, _, Mw = self.mesh.weights_at(self.wheel_positions(t))
+        u = y[:, self.n_v:]
+        return np.einsum("jk,rjk->rj", Mw, u[:, dofs])
+
+    def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0) -> np.ndarray:
+        """Hertz compressions (R, n_w) [m] for states (R, n) and irregularity plus wheel
+        defects ``xi`` (R, n_w) [m] at time ``t`` [s]."""
+        qw = y[:, self.wheel_dofs] if self.n_v else np.zeros_like(xi)
+        return qw - xi - self.rail_displacement(y, t)
+
+    def acceleration(self, y: np.ndarray, v: np.ndarray, P: np.ndarray, t: float = 0.0,
+                     support_scale: np.ndarray | None = None) -> np.ndarray:
+        """Accelerations (R, n) for states (R, n), forces (R, n_w) [N] at time ``t`` [s] with
+        ballast factors ``support_scale`` (R, n_s) (default ones)."""
+        nv, m = self.n_v, self.mesh
+        R = y.shape[0]
+        a = np.empty_like(y)
+        if nv:
+            a[:, :nv] = (self.g_v - y[:, :nv] @ self.A_K.T - v[:, :nv] @ self.A_C.T
+                         - P @ self.W.T)
+        u, ud = y[:, nv:], v[:, nv:]
+        f = m.gravity - u @ m.K.T - ud @ m.C.T
+        if m.n_s:
+            scale = np.ones((R, m.n_s)) if support_scale is None else support_scale
+            pad, bal = m.support_forces(u, ud, scale)
+            r, z = m.support_dofs[:, 0], m.support_dofs[:, 1]
+            f[:, r] -= pad
+            f[:, z] += pad - bal
+        f += P @ self.contact_matrix(t).T
+        a[:, nv:] = f @ m.mass_inverse.T
+        return a
+
+    def track_record(self, y: np.ndarray, v: np.ndarray, t: float,
+                     support_scale: np.ndarray | None = None) -> np.ndarray:
+        """The track statistics' sample values (R, n_track_stats) at time ``t`` [s]."""
+        nv, m = self.n_v, self.mesh
+        R = y.shape[0]
+        out = np.full((R, self.n_track_stats), -np.inf)
+        u, ud = y[:, nv:], v[:, nv:]
+        lo, hi = m.record_sleepers
+        if m.n_s and hi > lo:
+            scale = np.ones((R, m.n_s)) if support_scale is None else support_scale
+            pad, bal = m.support_forces(u, ud, scale)
+            out[:, PAD_MAX] = np.max(pad[:, lo:hi], axis=1)
+            out[:, BALLAST_MAX] = np.max(bal[:, lo:hi], axis=1)
+        out[:, RAIL_MOMENT_MAX] = np.max(self.rail_moment(y, t), axis=1)
+        for k, (_, dofs, w) in enumerate(m.probes):
+            out[:, N_TRACK_STATS_BASE + k] = u[:, dofs] @ w
+        return out
+
+
+def build_mesh_model(system, *, x_lead0: float) -> MeshEnsembleModel:
+    """The :class:`MeshEnsembleModel` of ``system`` (a track with ``fixed_mesh()``) with the
+    leading wheel at track coordinate ``x_lead0`` [m] at ``t = 0``."""
+    from .system import assemble_vehicle_part
+
+    mesh = system.track.fixed_mesh()
+    vm, k_H, static, prescribed = assemble_vehicle_part(system)
+    nv = vm.n_dof if vm is not None else 0
+    c_H = system.contact.c_H
+    if nv:
+        Minv = np.linalg.inv(vm.M)
+        A_K, A_C, g_v, W = Minv @ vm.K, Minv @ vm.C, Minv @ vm.force, Minv[:, vm.wheel_dofs]
+        M_v, K_v, wd, wx = vm.M, vm.K, np.asarray(vm.wheel_dofs), np.asarray(vm.wheel_x)
+    else:
+        z = np.zeros((0, 0))
+        A_K = A_C = M_v = K_v = z
+        g_v = np.zeros(0)
+        W = np.zeros((0, static.size))
+        wd = np.full(static.size, -1, dtype=np.int64)
+        wx = np.asarray(system.train.wheel_x, dtype=float)
+    return MeshEnsembleModel(
+        n_v=nv, n_t=mesh.n_t, n_w=static.size, wheel_dofs=wd.astype(np.int64), A_K=A_K,
+        A_C=A_C, g_v=g_v, W=W, M_v=M_v, K_v=K_v, wheel_x=wx.astype(float),
+        static_loads=np.asarray(static, dtype=float), k_H=np.asarray(k_H, dtype=float),
+        delta_s=np.asarray(static_compression(static, c_H), dtype=float), c_H=float(c_H),
+        linear=bool(system.contact.linear), speed=float(system.speed), mesh=mesh,
+        x_lead0=float(x_lead0), prescribed=prescribed)
+
+
+def max_frequency(model: MeshEnsembleModel, offsets: tuple[float, ...] = (0.0, 0.25, 0.5)
+                  ) -> float:
+    """Highest natural frequency ``omega_max`` [rad/s] of the undamped linearised system with
+    the wheels where they are at ``t = 0`` and shifted by ``offsets`` element lengths (the
+    contact stiffness on a node couples the stiffest), all support elements active."""
+    m = model.mesh
+    nv, nt = model.n_v, model.n_t
+    Kt = m.support_stiffness(np.ones(m.n_s))
+    best = 0.0
+    for off in offsets:
+        x = model.wheel_positions(0.0) + off * m.element_length
+        dofs, N, _ = m.weights_at(x)
+        n = nv + nt
+        M = np.zeros((n, n))
+        K = np.zeros((n, n))
+        M[:nv, :nv], K[:nv, :nv] = model.M_v, model.K_v
+        M[nv:, nv:], K[nv:, nv:] = m.M, Kt
+        if not model.prescribed:
+            for j in range(model.n_w):
+                e = np.zeros(n)
+                e[model.wheel_dofs[j]] = 1.0
+                np.add.at(e, nv + dofs[j], -N[j])
+                K += model.k_H[j] * np.outer(e, e)
+        w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
+        best = max(best, float(np.sqrt(max(w2[-1], 0.0))))
+    return best
+
+
+def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
+                       support_scale: np.ndarray | None = None, *, tol: float = 1e-14,
+                       max_iter: int = 50) -> np.ndarray:
+    """Static equilibrium (R, n) [m, rad] for irregularity (and wheel defects) ``xi0`` (R, n_w)
+    [m] under the wheels at ``t = 0`` and ballast factors (R, n_s).
+
+    The track is condensed to the contact points: for each distinct row of ballast factors
+    ``u = u_g + T P`` with ``u_g = K_t⁻¹ f_g`` and ``T = K_t⁻¹ S``; then per realisation a small
+    Newton problem in the vehicle DOFs and the contact forces. With ``lift_off`` the active
+    pads and ballast elements are those of the nominal state (static loads, ``xi = 0``), found
+    by an active-set iteration for each distinct support row, so the state of a realisation
+    never depends on the others of its chunk.
+    """
+    xi0 = np.atleast_2d(np.asarray(xi0, dtype=float))
+    R, nv, m = xi0.shape[0], model.n_v, model.mesh
+    scale = np.ones((R, m.n_s)) if support_scale is None else np.asarray(support_scale, float)
+    S = model.contact_matrix(0.0)
+    y = np.zeros((R, model.n))
+    rows, inverse = (np.unique(scale, axis=0, return_inverse=True) if m.n_s
+                     else (np.zeros((1, 0)), np.zeros(R, dtype=np.int64)))
+    inverse = np.asarray(inverse).reshape(-1)
+    for g, row in enumerate(rows):
+        members = np.flatnonzero(inverse == g)
+        pad_on = np.ones(m.n_s, dtype=bool)
+        bal_on = row > 0
+        for _ in range(2 * m.n_s + 2 if m.lift_off else 1):
+            Kt = m.support_stiffness(row, pad_on, bal_on)
+            lu = scipy.linalg.lu_factor(Kt)
+            u_g = scipy.linalg.lu_solve(lu, m.gravity)
+            T = scipy.linalg.lu_solve(lu, S)
+            if not m.lift_off:
+                break
+            u = u_g + T @ model.static_loads
+            r, z = m.support_dofs[:, 0], m.support_dofs[:, 1]
+            new_pad, new_bal = u[r] - u[z] > 0.0, (u[z] > 0.0) & (row > 0)
+            if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
+                break
+            pad_on, bal_on = new_pad, new_bal
+        r_g, F = S.T @ u_g, S.T @ T
+        P, q = _contact_forces(model, xi0[members], r_g, F, tol, max_iter)
+        y[members, :nv] = q
+        y[members, nv:] = u_g + P @ T.T
+    return y
+
+
+def _contact_forces(model: MeshEnsembleModel, xi: np.ndarray, r_g: np.ndarray, F: np.ndarray,
+                    tol: float, max_iter: int) -> tuple[np.ndarray, np.ndarray]:
+    """Static contact forces (R, n_w) and vehicle DOFs (R, n_v) of the condensed problem:
+    ``A_K q + W P = g_v`` and ``P = law(q_w - r_g - F P - xi)``."""
+    R, nv, nw = xi.shape[0], model.n_v, model.n_w
+    if model.prescribed:
+        return np.broadcast_to(model.static_loads, (R, nw)).copy(), np.zeros((R, nv))
+    E = np.zeros((nw, nv))
+    E[np.arange(nw), model.wheel_dofs] = 1.0
+    n = nv + nw
+    z = np.zeros((R, n))
+    z[:, nv:] = model.static_loads
+    active = np.ones(R, dtype=bool)
+    previous = np.full(R, np.inf)
+    for it in range(max_iter):
+        za, xa = z[active], xi[active]
+        q, P = za[:, :nv], za[:, nv:]
+        delta = q @ E.T - r_g - P @ F.T - xa
+        if it == 0:  # the linearised law first (exact for it): a start in contact
+            k = np.broadcast_to(model.k_H, delta.shape)
+            law = model.static_loads + model.k_H * (delta - model.delta_s)
+        else:
+            k, law = model.contact_slope(delta), model.contact_force(delta)
+        res = np.concatenate([q @ model.A_K.T + P @ model.W.T - model.g_v, P - law], axis=1)
+        J = np.zeros((za.shape[0], n, n))
+        J[:, :nv, :nv] = model.A_K
+        J[:, :nv, nv:] = model.W
+        J[:, nv:, :nv] = -k[:, :, None] * E[None]
+        J[:, nv:, nv:] = np.eye(nw)[None] + k[:, :, None] * F[None]
+        step = np.linalg.solve(J, res[..., None])[..., 0]
+        z[active] = za - step
+        scale = np.maximum(np.max(np.abs(za[:, :nv]), axis=1, initial=0.0), 1e-300)
+        rel = np.max(np.abs(step[:, :nv]), axis=1, initial=0.0) / scale
+        relP = np.max(np.abs(step[:, nv:]), axis=1) / np.max(model.static_loads)
+        rel = np.maximum(rel, relP)
+        done = (rel <= tol) | ((rel <= ROUNDOFF_FLOOR) & (rel >= 0.5 * previous[active]))
+        if it == 0:
+            done[:] = model.linear
+        previous[active] = rel
+        active[np.flatnonzero(active)[done]] = False
+        if not active.any():
+            return z[:, nv:], z[:, :nv]
+    raise ModelError("initial state", "no static equilibrium",
+                     "a vehicle-track system in contact at rest (Newton did not converge)")
+
+
+def hermite_coefficients(h: float) -> np.ndarray:
+    """Cubic Hermite shape functions as polynomial coefficients (4, 4) in ``ξ`` (element
+    length ``h`` [m]): ``N1 = 1 - 3ξ² + 2ξ³``, ``N2 = h(ξ - 2ξ² + ξ³)``, ``N3 = 3ξ² - 2ξ³``,
+    ``N4 = h(ξ³ - ξ²)``."""
+    return np.array([[1.0, 0.0, -3.0, 2.0], [0.0, h, -2.0 * h, h], [0.0, 0.0, 3.0, -2.0],
+                     [0.0, 0.0, -h, h]])
+
+
+def polynomial_coefficients(values_at: callable, degree: int) -> np.ndarray:
+    """Coefficients (4, degree + 1) of the 4 functions ``values_at(ξ) -> (len(ξ), 4)``,
+    polynomials of ``degree`` in ``ξ``, from an exact fit at equispaced points."""
+    xi = np.linspace(0.0, 1.0, degree + 1)
+    V = xi[:, None] ** np.arange(degree + 1)
+    return np.linalg.solve(V, values_at(xi)).T
+
+
+__all__ = ["BALLAST_MAX", "PAD_MAX", "RAIL_MOMENT_MAX", "FixedMesh", "MeshEnsembleModel",
+           "build_mesh_model", "hermite_coefficients", "max_frequency",
+           "polynomial_coefficients", "static_equilibrium", "to_band"]
