@@ -32,6 +32,12 @@ Fixed-mesh tracks (choices written down here, where the thesis is silent):
     to the profile on a grid of at most 2 cm.
   - ``hung-sleeper``: ``sleepers = [...]`` (indices from the left), or ``count`` consecutive
     sleepers drawn uniformly among those inside the recording margins.
+
+* ``fe-discrete`` with ``moving_window = true`` (long runs on discrete track, beyond the
+  thesis): the mesh follows the vehicle by whole bays (:class:`taichi_rail.fixed_mesh.
+  FixedMesh`), the vehicle rides mid-window (rear wheel at least ``record_margin`` from the
+  window's start), and ``run.warmup``/``run.distance`` are free as on co-moving tracks.
+  Wheel flats and dipped joints keep their track positions; hung sleepers are refused.
 """
 
 from __future__ import annotations
@@ -160,7 +166,20 @@ def plan_case(case) -> CasePlan:
         raise ModelError("defect.kind", _first_kind(defects),
                          "defects on the fe-discrete track only (this version)")
     wx = _wheel_x(system)
-    if isinstance(track, FEDiscreteTrack):
+    window = isinstance(track, FEDiscreteTrack) and track.moving_window
+    if window:
+        if defects.hung:
+            raise ModelError("defect.kind", "hung-sleeper",
+                             "no hung sleepers on a moving window (its supports do not move "
+                             "with the mesh in this version)")
+        # the vehicle rides mid-window, its rear wheel at least record_margin from the start
+        lo, hi = track.recording_window
+        x_lead0 = max(0.5 * (track.length - float(wx.min())), lo - float(wx.min()))
+        if x_lead0 + track.bay > hi:
+            raise ModelError("track.length", track.length,
+                             f">= {2 * lo - float(wx.min()) + track.bay:g} m for a moving "
+                             "window with this vehicle (record_margin each side)")
+    elif isinstance(track, FEDiscreteTrack):
         lo, hi = track.recording_window
         x_lead0 = lo - float(wx.min()) - run.warmup
         if x_lead0 + float(wx.min()) < 0.0:
@@ -182,7 +201,8 @@ def plan_case(case) -> CasePlan:
     flat_sleeper = joint_sleeper = None
     static_max = None
     if isinstance(track, FEDiscreteTrack):
-        sx = track.bay * (0.5 + np.arange(track.n_sleepers))
+        n_sx = track.n_sleepers + (int(run.distance / track.bay) + 2 if window else 0)
+        sx = track.bay * (0.5 + np.arange(n_sx))  # track coordinates (= mesh at t = 0)
         if defects.flats:
             f0 = defects.flats[0]
             at_start = x_lead0 + run.warmup + wx[f0.flat.wheel]
@@ -248,7 +268,8 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
     rngs = [np.random.default_rng([int(seed), int(case.index), int(r), DEFECT_STREAM])
             for r in realisations]
     bay = track.bay
-    sx = bay * (0.5 + np.arange(track.n_sleepers))
+    n_sx = max(track.n_sleepers, (plan.flat_sleeper or 0) + 1)
+    sx = bay * (0.5 + np.arange(n_sx))
     flat_phase = flat_shape = None
     if d.flats:
         flat_phase = np.zeros((R, model.n_w))

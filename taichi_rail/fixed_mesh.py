@@ -25,6 +25,7 @@ DOFs (SPEC §4 ``moving-force``, for validation against Frýba's series).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 
@@ -62,6 +63,10 @@ class FixedMesh:
     probes: ``(name, dofs, weights)`` linear functionals of the track state whose max is
         recorded (e.g. the bridge's mid-span deflection [m] and moment [N m]).
     length: mesh length [m] (the wheels are on it for ``0 <= x - x_start < length``).
+    window_bay, window_dofs: a moving window (0: none): every time the vehicle has advanced
+        ``window_bay`` [m] the state moves ``window_dofs`` DOFs towards the start (one bay;
+        the DOFs at the far end restart from :meth:`rest_state`, at rest) and the wheels'
+        mesh coordinates go back by ``window_bay`` (:func:`window_count`).
     """
 
     M: np.ndarray
@@ -78,6 +83,8 @@ class FixedMesh:
     lift_off: bool = False
     record_sleepers: tuple[int, int] = (0, 0)
     probes: tuple[tuple[str, np.ndarray, np.ndarray], ...] = ()
+    window_bay: float = 0.0
+    window_dofs: int = 0
 
     @property
     def n_t(self) -> int:
@@ -98,6 +105,19 @@ class FixedMesh:
     def length(self) -> float:
         """Mesh length [m]."""
         return self.n_e * self.element_length
+
+    @cached_property
+    def rest_state(self) -> np.ndarray:
+        """The track at rest under its own weight, all supports active, (n_t,) [m, rad]."""
+        return np.linalg.solve(self.support_stiffness(np.ones(self.n_s)), self.gravity)
+
+    def shift(self, u: np.ndarray, v: np.ndarray, a: np.ndarray) -> None:
+        """Advance a moving window by one bay in place on track states (R, n_t) (numpy path
+        of the kernel's shift)."""
+        d = self.window_dofs
+        for arr, rest in ((u, self.rest_state), (v, 0.0), (a, 0.0)):
+            arr[:, :-d] = arr[:, d:].copy()
+            arr[:, -d:] = rest[-d:] if isinstance(rest, np.ndarray) else rest
 
     @cached_property
     def mass_inverse(self) -> np.ndarray:
@@ -230,9 +250,10 @@ class MeshEnsembleModel:
         """Columns of the track statistics (:data:`PAD_MAX` …, then the probes)."""
         return N_TRACK_STATS_BASE + len(self.mesh.probes)
 
-    def wheel_positions(self, t: float) -> np.ndarray:
-        """Track coordinates of the wheels at time ``t`` [s], (n_w,) [m]."""
-        return self.x_lead0 + self.speed * t + self.wheel_x
+    def wheel_positions(self, t: float, offset: float = 0.0) -> np.ndarray:
+        """Mesh coordinates of the wheels at time ``t`` [s], (n_w,) [m], with a moving
+        window advanced by ``offset`` [m]."""
+        return self.x_lead0 + self.speed * t + self.wheel_x - offset
 
     def contact_force(self, delta: np.ndarray) -> np.ndarray:
         """Contact forces [N] for compressions ``delta`` (…, n_w) [m]."""
@@ -251,34 +272,47 @@ class MeshEnsembleModel:
             return np.broadcast_to(self.k_H, np.shape(delta)).copy()
         return 1.5 * self.c_H * np.sqrt(np.maximum(delta, 0.0))
 
-    def contact_matrix(self, t: float) -> np.ndarray:
+    def contact_matrix(self, t: float, offset: float = 0.0) -> np.ndarray:
         """``S`` (n_t, n_w) at time ``t``: rail displacements ``Sᵀ u``, nodal loads ``S P``."""
-        dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t))
+        dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t, offset))
         S = np.zeros((self.n_t, self.n_w))
         for j in range(self.n_w):
             np.add.at(S[:, j], dofs[j], N[j])
         return S
 
-    def rail_displacement(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
+    def rail_displacement(self, y: np.ndarray, t: float = 0.0, offset: float = 0.0
+                          ) -> np.ndarray:
         """Rail displacement under each wheel (R, n_w) [m] at time ``t`` [s]."""
-        dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t))
+        dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t, offset))
         u = y[:, self.n_v:]
         return np.einsum("jk,rjk->rj", N, u[:, dofs])
 
-    def rail_moment(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
+    def rail_moment(self, y: np.ndarray, t: float = 0.0, offset: float = 0.0) -> np.ndarray:
         """Sagging rail moment under each wheel (R, n_w) [N m] (0 off the mesh)."""
-        dofs, _, Mw = self.mesh.weights_at(self.wheel_positions(t))
+        dofs, _, Mw = self.mesh.weights_at(self.wheel_positions(t, offset))
         u = y[:, self.n_v:]
         return np.einsum("jk,rjk->rj", Mw, u[:, dofs])
 
-    def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0) -> np.ndarray:
+    def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0,
+                    offset: float = 0.0) -> np.ndarray:
         """Hertz compressions (R, n_w) [m] for states (R, n) and irregularity plus wheel
         defects ``xi`` (R, n_w) [m] at time ``t`` [s]."""
         qw = y[:, self.wheel_dofs] if self.n_v else np.zeros_like(xi)
-        return qw - xi - self.rail_displacement(y, t)
+        return qw - xi - self.rail_displacement(y, t, offset)
+
+    def window_offset(self, step: int, dt: float) -> float:
+        """The moving window's advance [m] during step ``step`` (0 without a window); the
+        kernel's ``window`` times the bay, with the same floating-point operations."""
+        bay = self.mesh.window_bay
+        if bay <= 0:
+            return 0.0
+        # + 1e-9: a boundary that falls on a whole step (s c dt = k bay) is taken at that
+        # step by both integrators, whatever the rounding of the product
+        return float(math.floor(float(step) * (self.speed * dt / bay) + 1e-9)) * bay
 
     def acceleration(self, y: np.ndarray, v: np.ndarray, P: np.ndarray, t: float = 0.0,
-                     support_scale: np.ndarray | None = None) -> np.ndarray:
+                     support_scale: np.ndarray | None = None, offset: float = 0.0
+                     ) -> np.ndarray:
         """Accelerations (R, n) for states (R, n), forces (R, n_w) [N] at time ``t`` [s] with
         ballast factors ``support_scale`` (R, n_s) (default ones)."""
         nv, m = self.n_v, self.mesh
@@ -295,12 +329,13 @@ class MeshEnsembleModel:
             r, z = m.support_dofs[:, 0], m.support_dofs[:, 1]
             f[:, r] -= pad
             f[:, z] += pad - bal
-        f += P @ self.contact_matrix(t).T
+        f += P @ self.contact_matrix(t, offset).T
         a[:, nv:] = f @ m.mass_inverse.T
         return a
 
     def track_record(self, y: np.ndarray, v: np.ndarray, t: float,
-                     support_scale: np.ndarray | None = None) -> np.ndarray:
+                     support_scale: np.ndarray | None = None, offset: float = 0.0
+                     ) -> np.ndarray:
         """The track statistics' sample values (R, n_track_stats) at time ``t`` [s]."""
         nv, m = self.n_v, self.mesh
         R = y.shape[0]
@@ -312,7 +347,7 @@ class MeshEnsembleModel:
             pad, bal = m.support_forces(u, ud, scale)
             out[:, PAD_MAX] = np.max(pad[:, lo:hi], axis=1)
             out[:, BALLAST_MAX] = np.max(bal[:, lo:hi], axis=1)
-        out[:, RAIL_MOMENT_MAX] = np.max(self.rail_moment(y, t), axis=1)
+        out[:, RAIL_MOMENT_MAX] = np.max(self.rail_moment(y, t, offset), axis=1)
         for k, (_, dofs, w) in enumerate(m.probes):
             out[:, N_TRACK_STATS_BASE + k] = u[:, dofs] @ w
         return out

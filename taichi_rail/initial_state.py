@@ -174,9 +174,11 @@ class EnsembleModel:
     """Moving forces are only modelled on fixed-mesh tracks."""
 
     def acceleration(self, y: np.ndarray, v: np.ndarray, P: np.ndarray, t: float = 0.0,
-                     support_scale: np.ndarray | None = None) -> np.ndarray:
+                     support_scale: np.ndarray | None = None, offset: float = 0.0
+                     ) -> np.ndarray:
         """Accelerations (R, n) [m/s², rad/s²] for states ``y, v`` (R, n) and forces (R, n_w)
-        (``t`` and ``support_scale``: unused, the interface of fixed-mesh tracks)."""
+        (``t``, ``support_scale`` and ``offset``: unused, the interface of fixed-mesh
+        tracks)."""
         nv = self.n_v
         a = np.empty_like(y)
         a[:, :nv] = (self.g_v - y[:, :nv] @ self.A_K.T - v[:, :nv] @ self.A_C.T
@@ -185,19 +187,25 @@ class EnsembleModel:
             a[:, nv:] = self.track_acceleration(y, v, P)
         return a
 
-    def rail_displacement(self, y: np.ndarray, t: float = 0.0) -> np.ndarray:
+    def rail_displacement(self, y: np.ndarray, t: float = 0.0, offset: float = 0.0
+                          ) -> np.ndarray:
         """Rail displacement under each wheel ``S^T u`` (R, n_w) [m] for states (R, n)."""
         if self.n_t == 0:
             return np.zeros((y.shape[0], self.n_w))
         u = y[:, self.contact_index]  # (R, n_w, 2)
         return self.contact_weight[:, 0] * u[..., 0] + self.contact_weight[:, 1] * u[..., 1]
 
-    def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0) -> np.ndarray:
+    def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0,
+                    offset: float = 0.0) -> np.ndarray:
         """Hertz compressions (R, n_w) [m] for states (R, n) and irregularity (R, n_w) [m]."""
         return y[:, self.wheel_dofs] - xi - self.rail_displacement(y)
 
+    def window_offset(self, step: int, dt: float) -> float:
+        """Co-moving tracks have no moving window: 0 [m]."""
+        return 0.0
+
     def track_record(self, y: np.ndarray, v: np.ndarray, t: float,
-                     support_scale: np.ndarray | None = None) -> None:
+                     support_scale: np.ndarray | None = None, offset: float = 0.0) -> None:
         """No track statistics for co-moving tracks (the rail displacement is per wheel)."""
         return None
 

@@ -60,7 +60,7 @@ class TrackHook:
       four float64 2-D (``ta, tb, tc, td``), one float64 1-D (``tv``), one int32 2-D
       (``tix``) and one float64 (R, m) per-realisation array (``trl``); their meaning is the
       hook's business (each has at least one element);
-    * ``functions(ti) -> (rail, accel, record)``, three ``@ti.func``:
+    * ``functions(ti) -> (rail, accel, record, window, shift)``, five ``@ti.func``:
       ``rail(u, r, j, xj, ta, tb, tc, td, tv, tix, trl)`` the rail displacement [m] under
       wheel ``j`` (a compile-time int) of realisation ``r`` from the (R, n) array ``u``, with
       ``xj`` [m] the distance of the wheel from the leading wheel's start position;
@@ -69,7 +69,11 @@ class TrackHook:
       forces ``P`` (length ``n_w``, [N], downward on the rail) with the wheels at ``xs``
       (length ``n_w``, as ``xj``); ``out`` must not be ``u`` or ``ud``;
       ``record(u, ud, r, xs, ta, ..., trl, ts)`` folds this step's track probes into the
-      running maxima ``ts[r, :]`` (R, n_ts).
+      running maxima ``ts[r, :]`` (R, n_ts); ``window(s, dt, c, td)`` the number of bays a
+      moving window has advanced at the start of step ``s`` (0 without one) and
+      ``shift(y, v, ap, r, tc)`` advances the track state of realisation ``r`` by one bay
+      (the kernel subtracts ``window * window_bay`` from every wheel position given to the
+      hook; ``window_bay`` is the hook's attribute, 0 without a window).
 
     The kernel body (integrator stages, contact law, records) is written once and calls only
     these. :class:`BandedTrackHook` serves the co-moving tracks, :class:`MeshTrackHook` the
@@ -78,6 +82,7 @@ class TrackHook:
 
     n_t: int
     n_ts: int = 1
+    window_bay: float = 0.0
     key: tuple
 
     def params(self, model: Any, R: int) -> tuple[np.ndarray, ...]:  # pragma: no cover
@@ -154,7 +159,16 @@ class BandedTrackHook(TrackHook):
                    tix: ti.template(), trl: ti.template(), ts: ti.template()):
             pass
 
-        return rail, accel, record
+        @ti.func
+        def window(s, dt, c, td: ti.template()):
+            return 0
+
+        @ti.func
+        def shift(y: ti.template(), v: ti.template(), ap: ti.template(), r,
+                  tc: ti.template()):
+            pass
+
+        return rail, accel, record, window, shift
 
 
 class MeshTrackHook(TrackHook):
@@ -182,8 +196,11 @@ class MeshTrackHook(TrackHook):
         self.width = max([4] + [len(d) for _, d, _ in m.probes])
         self.n_ts = 3 + self.n_probe
         self.lift_off = bool(m.lift_off)
+        self.window_bay = float(m.window_bay)
+        self.window_dofs = int(m.window_dofs)
         self.key = ("mesh", self.n_v, self.n_t, self.band, self.n_e, self.n_s,
-                    self.n_probe, self.width, self.lift_off, model.n_w)
+                    self.n_probe, self.width, self.lift_off, model.n_w, self.window_bay > 0,
+                    self.window_dofs)
         self.n_w = model.n_w
 
     def params(self, model: Any, R: int) -> tuple[np.ndarray, ...]:
@@ -203,13 +220,17 @@ class MeshTrackHook(TrackHook):
         for k, (_, dofs, w) in enumerate(m.probes):
             tix[self.n_e + self.n_s + k, :len(dofs)] = dofs
             td[8 + k, :len(w)] = w
-        return (_f64(to_band(m.K, p)), _f64(to_band(m.C, p)), _f64(m.cholesky_band()),
+        tc = np.concatenate([m.cholesky_band(), m.rest_state[:, None]], axis=1)
+        td = np.concatenate([td, np.zeros((1, W))])
+        td[-1, 0] = m.window_bay if m.window_bay > 0 else 1.0  # bay of a moving window
+        return (_f64(to_band(m.K, p)), _f64(to_band(m.C, p)), _f64(tc),
                 _f64(td), _f64(m.gravity), _i32(tix),
                 np.ones((R, max(self.n_s, 1))))
 
     def functions(self, ti: Any) -> tuple[Any, Any, Any]:
         nv, nt, p, ne, ns = self.n_v, self.n_t, self.band, self.n_e, self.n_s
         nprobe, lift, nw, width = self.n_probe, self.lift_off, self.n_w, self.width
+        windowed, wd_dofs, wrow = self.window_bay > 0, self.window_dofs, 8 + self.n_probe
         f64 = ti.f64
 
         @ti.func
@@ -320,7 +341,27 @@ class MeshTrackHook(TrackHook):
                         val += td[8 + q, k] * u[r, nv + d]
                 ts[r, 3 + q] = ti.max(ts[r, 3 + q], val)
 
-        return rail, accel, record
+        @ti.func
+        def window(s, dt, c, td: ti.template()):
+            k = 0
+            if ti.static(windowed):
+                k = ti.cast(ti.floor(ti.cast(s, f64) * (c * dt / td[wrow, 0]) + 1e-9), ti.i32)
+            return k
+
+        @ti.func
+        def shift(y: ti.template(), v: ti.template(), ap: ti.template(), r,
+                  tc: ti.template()):
+            if ti.static(windowed):
+                for i in range(nt - wd_dofs):
+                    y[r, nv + i] = y[r, nv + i + wd_dofs]
+                    v[r, nv + i] = v[r, nv + i + wd_dofs]
+                    ap[r, nv + i] = ap[r, nv + i + wd_dofs]
+                for i in range(nt - wd_dofs, nt):
+                    y[r, nv + i] = tc[i, 2 * p + 1]
+                    v[r, nv + i] = 0.0
+                    ap[r, nv + i] = 0.0
+
+        return rail, accel, record, window, shift
 
 
 @dataclass(frozen=True)
@@ -367,7 +408,8 @@ def _build(shape: KernelShape, hook: TrackHook):
     prescribed = shape.prescribed
     flats = shape.flats or (False,) * nw
     psi, phi = shape.psi, shape.phi
-    rail, track_accel, track_record = hook.functions(ti)
+    rail, track_accel, track_record, window, shift = hook.functions(ti)
+    wbay = hook.window_bay
     f64 = ti.f64
     nd1 = ti.types.ndarray(dtype=f64, ndim=1)
     nd2 = ti.types.ndarray(dtype=f64, ndim=2)
@@ -399,7 +441,7 @@ def _build(shape: KernelShape, hook: TrackHook):
                 ps: ti.template(), kh: ti.template(), ds: ti.template(), ta: ti.template(),
                 tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                 tix: ti.template(), trl: ti.template(), fp: ti.template(),
-                fc: ti.template(), x0, c, inv_dx, cH):
+                fc: ti.template(), x0, c, inv_dx, cH, xoff):
         # vehicle DOFs from the register vector yv, track DOFs from the (R, n) array u
         P = ti.Vector.zero(f64, nw)
         for j in ti.static(range(nw)):
@@ -408,7 +450,7 @@ def _build(shape: KernelShape, hook: TrackHook):
             else:
                 X = x0 + c * t + wx[j]
                 d = (yv[wd[j]] - profile_at(prof, r, X * inv_dx)
-                     - rail(u, r, j, c * t + wx[j], ta, tb, tc, td, tv, tix, trl))
+                     - rail(u, r, j, c * t + wx[j] - xoff, ta, tb, tc, td, tv, tix, trl))
                 if ti.static(flats[j]):
                     d -= flat_depth(r, j, t, c, fp, fc)
                 if ti.static(linear):
@@ -419,10 +461,10 @@ def _build(shape: KernelShape, hook: TrackHook):
         return P
 
     @ti.func
-    def positions(t, c, wx: ti.template()):
+    def positions(t, c, wx: ti.template(), xoff):
         xs = ti.Vector.zero(f64, nw)
         for j in ti.static(range(nw)):
-            xs[j] = c * t + wx[j]
+            xs[j] = c * t + wx[j] - xoff
         return xs
 
     @ti.func
@@ -484,34 +526,39 @@ def _build(shape: KernelShape, hook: TrackHook):
                 s = s0 + k
                 t = ti.cast(s, f64) * dt
                 t_next = ti.cast(s + 1, f64) * dt
+                kw = window(s, dt, c, td)
+                if kw != window(s - 1, dt, c, td) and s > 0:
+                    shift(y, v, ap, r, tc)
+                xoff = ti.cast(kw, f64) * wbay
                 a1 = vehicle_accel(yy, vv, P, AK, AC, gv, W)
-                track_accel(y, v, r, P, positions(t, c, wx), ta, tb, tc, td, tv, tix, trl, acc)
+                track_accel(y, v, r, P, positions(t, c, wx, xoff), ta, tb, tc, td, tv, tix, trl,
+                            acc)
                 if ti.static(rk4):
                     h = 0.5 * dt
                     track_stage(y, v, ys, vs, acc, sy, sv, r, 1.0, True, h)
                     y2 = yy + h * vv
                     v2 = vv + h * a1
                     P2 = contact(y2, ys, t + h, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                                 trl, fp, fc, x0, c, inv_dx, cH)
+                                 trl, fp, fc, x0, c, inv_dx, cH, xoff)
                     a2 = vehicle_accel(y2, v2, P2, AK, AC, gv, W)
-                    track_accel(ys, vs, r, P2, positions(t + h, c, wx), ta, tb, tc, td, tv, tix,
-                                trl, acc)
+                    track_accel(ys, vs, r, P2, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
+                                tix, trl, acc)
                     track_stage(y, v, ys, vs, acc, sy, sv, r, 2.0, False, h)
                     y3 = yy + h * v2
                     v3 = vv + h * a2
                     P3 = contact(y3, ys, t + h, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                                 trl, fp, fc, x0, c, inv_dx, cH)
+                                 trl, fp, fc, x0, c, inv_dx, cH, xoff)
                     a3 = vehicle_accel(y3, v3, P3, AK, AC, gv, W)
-                    track_accel(ys, vs, r, P3, positions(t + h, c, wx), ta, tb, tc, td, tv, tix,
-                                trl, acc)
+                    track_accel(ys, vs, r, P3, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
+                                tix, trl, acc)
                     track_stage(y, v, ys, vs, acc, sy, sv, r, 2.0, False, dt)
                     y4 = yy + dt * v3
                     v4 = vv + dt * a3
                     P4 = contact(y4, ys, t_next, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv,
-                                 tix, trl, fp, fc, x0, c, inv_dx, cH)
+                                 tix, trl, fp, fc, x0, c, inv_dx, cH, xoff)
                     a4 = vehicle_accel(y4, v4, P4, AK, AC, gv, W)
-                    track_accel(ys, vs, r, P4, positions(t_next, c, wx), ta, tb, tc, td, tv, tix,
-                                trl, acc)
+                    track_accel(ys, vs, r, P4, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv,
+                                tix, trl, acc)
                     yy = yy + (dt / 6.0) * (vv + 2.0 * v2 + 2.0 * v3 + v4)
                     vv = vv + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
                     if ti.static(nt > 0):
@@ -534,7 +581,7 @@ def _build(shape: KernelShape, hook: TrackHook):
                             v[r, i] = v[r, i] + ((1.0 + phi) * dt) * ai - (phi * dt) * ap[r, i]
                             ap[r, i] = ai
                 P = contact(yy, y, t_next, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                            trl, fp, fc, x0, c, inv_dx, cH)
+                            trl, fp, fc, x0, c, inv_dx, cH, xoff)
                 if s + 1 >= rec_from and s + 1 < rec_to:
                     for j in ti.static(range(nw)):
                         dP = P[j] - ps[j]
@@ -552,9 +599,9 @@ def _build(shape: KernelShape, hook: TrackHook):
                             st[j, UPCROSS] += 1.0
                         st[j, ABOVE] = above
                         st[j, RAIL_MAX] = ti.max(st[j, RAIL_MAX],
-                                                 rail(y, r, j, c * t_next + wx[j], ta, tb, tc,
-                                                      td, tv, tix, trl))
-                    track_record(y, v, r, positions(t_next, c, wx), ta, tb, tc, td, tv, tix,
+                                                 rail(y, r, j, c * t_next + wx[j] - xoff, ta,
+                                                      tb, tc, td, tv, tix, trl))
+                    track_record(y, v, r, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv, tix,
                                  trl, ts)
                 if r < n_keep and (s + 1) % every == 0:
                     kh_idx = (s + 1) // every - 1

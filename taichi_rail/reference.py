@@ -14,7 +14,7 @@ from .records import Records
 
 
 def contact_forces(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid,
-                   t: float) -> np.ndarray:
+                   t: float, offset: float = 0.0) -> np.ndarray:
     """Contact forces (R, n_w) [N] for displacements ``y`` (R, n) at time ``t`` [s]
     (irregularity and wheel flats; the rail under the wheels where they are at ``t``)."""
     if model.prescribed:
@@ -22,7 +22,7 @@ def contact_forces(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid,
     X = profiles.x0 + model.speed * t + model.wheel_x[None, :]
     X = np.broadcast_to(X, (y.shape[0], model.n_w))
     xi = profiles.at(X) + profiles.flat_depth(model.speed * t)
-    return model.contact_force(model.compression(y, xi, t))
+    return model.contact_force(model.compression(y, xi, t, offset))
 
 
 def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
@@ -43,22 +43,31 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     P = state.force
     sc = state.support
 
-    def acc(y, v, P, t):
-        return model.acceleration(y, v, P, t, sc)
-
+    y, v, ap = y.copy(), v.copy(), ap.copy()
     for k in range(steps):
         s = state.step + k
         t = s * dt
         t_next = (s + 1) * dt
+        off = model.window_offset(s, dt)
+        if s > 0 and off != model.window_offset(s - 1, dt):
+            nv = model.n_v
+            model.mesh.shift(y[:, nv:], v[:, nv:], ap[:, nv:])
+
+        def acc(y, v, P, t, off=off):
+            return model.acceleration(y, v, P, t, sc, off)
+
+        def force(y, t, off=off):
+            return contact_forces(model, y, profiles, t, off)
+
         a1 = acc(y, v, P, t)
         if integ.name == "rk4":
             h = 0.5 * dt
             y2, v2 = y + h * v, v + h * a1
-            a2 = acc(y2, v2, contact_forces(model, y2, profiles, t + h), t + h)
+            a2 = acc(y2, v2, force(y2, t + h), t + h)
             y3, v3 = y + h * v2, v + h * a2
-            a3 = acc(y3, v3, contact_forces(model, y3, profiles, t + h), t + h)
+            a3 = acc(y3, v3, force(y3, t + h), t + h)
             y4, v4 = y + dt * v3, v + dt * a3
-            a4 = acc(y4, v4, contact_forces(model, y4, profiles, t_next), t_next)
+            a4 = acc(y4, v4, force(y4, t_next), t_next)
             y = y + (dt / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
         else:
@@ -68,8 +77,9 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
             y = y + dt * v + ((0.5 + psi) * dt * dt) * a1 - (psi * dt * dt) * ap
             v = v + ((1.0 + phi) * dt) * a1 - (phi * dt) * ap
             ap = a1
-        P = contact_forces(model, y, profiles, t_next)
-        records.update(s + 1, P, model.static_loads, dt, model.rail_displacement(y, t_next),
-                       model.track_record(y, v, t_next, sc))
+        P = force(y, t_next)
+        records.update(s + 1, P, model.static_loads, dt,
+                       model.rail_displacement(y, t_next, off),
+                       model.track_record(y, v, t_next, sc, off))
     state.y[...], state.v[...], state.a_prev[...], state.force[...] = y, v, ap, P
     state.step += steps

@@ -314,6 +314,7 @@ class FEDiscreteTrack(TrackModel):
     mu: float = 56.0
     record_margin: float = 15.0
     mass_model: str = "timoshenko"
+    moving_window: bool = False
 
     model = "fe-discrete"
     source = ("Hegarty 2007 Ch. 6, eq 6.2-6.4 (rotary-inertia erratum: -36, not -12), "
@@ -339,6 +340,9 @@ class FEDiscreteTrack(TrackModel):
         "mass_model": TrackParameter("timoshenko", "-",
                                      "rail element mass: 'timoshenko' (consistent with the "
                                      "stiffness) or 'eq-6.4' (thesis, Hermite interpolation)"),
+        "moving_window": TrackParameter(False, "-",
+                                        "the mesh follows the vehicle by whole bays (long "
+                                        "runs; the vehicle stays mid-window)"),
     }
 
     def __post_init__(self) -> None:
@@ -358,6 +362,8 @@ class FEDiscreteTrack(TrackModel):
             raise ModelError("track.mass_model", self.mass_model, f"one of {list(MASS_MODELS)}")
         if not isinstance(self.lift_off, bool):
             raise ModelError("track.lift_off", self.lift_off, "true or false")
+        if not isinstance(self.moving_window, bool):
+            raise ModelError("track.moving_window", self.moving_window, "true or false")
         n = self.length / self.bay
         if abs(n - round(n)) > 1e-9 * max(n, 1.0) or round(n) < 2:
             raise ModelError("track.length", self.length,
@@ -617,6 +623,10 @@ class FEDiscreteTrack(TrackModel):
     def fixed_mesh(self):
         """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of this track for the integrators.
 
+        With ``moving_window`` the mesh follows the vehicle: each time it has advanced one
+        bay the state moves one bay (``2 elements_per_bay + 1`` DOFs) back, the far bay
+        restarting at rest under its own weight (:class:`~taichi_rail.fixed_mesh.FixedMesh`).
+
         ``K``/``C``: the rail alone (the pads and ballast are support elements, evaluated
         per step with the per-realisation ballast factors and, with ``lift_off``, without
         tension); own weight ``g M r`` on rail and sleepers; the rail moment at the wheels;
@@ -653,7 +663,9 @@ class FEDiscreteTrack(TrackModel):
             support_dofs=np.stack([lay.w_dofs[lay.sleeper_nodes], lay.sleeper_dofs], axis=1),
             support_constants=(self.k_pad, self.c_pad, self.k_ballast, self.c_ballast),
             lift_off=bool(self.lift_off),
-            record_sleepers=(int(rec[0]), int(rec[-1]) + 1) if rec.size else (0, 0))
+            record_sleepers=(int(rec[0]), int(rec[-1]) + 1) if rec.size else (0, 0),
+            window_bay=float(self.bay) if self.moving_window else 0.0,
+            window_dofs=2 * self.elements_per_bay + 1 if self.moving_window else 0)
 
     # ------------------------------------------------------------------ forces
     def support_forces(self, u: np.ndarray, udot: np.ndarray | None = None,
