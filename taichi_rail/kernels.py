@@ -198,9 +198,10 @@ class MeshTrackHook(TrackHook):
         self.lift_off = bool(m.lift_off)
         self.window_bay = float(m.window_bay)
         self.window_dofs = int(m.window_dofs)
+        self.damped = bool(np.any(m.C))  # fe-discrete: the rail alone has no damping
         self.key = ("mesh", self.n_v, self.n_t, self.band, self.n_e, self.n_s,
                     self.n_probe, self.width, self.lift_off, model.n_w, self.window_bay > 0,
-                    self.window_dofs)
+                    self.window_dofs, self.damped)
         self.n_w = model.n_w
 
     def params(self, model: Any, R: int) -> tuple[np.ndarray, ...]:
@@ -231,6 +232,7 @@ class MeshTrackHook(TrackHook):
         nv, nt, p, ne, ns = self.n_v, self.n_t, self.band, self.n_e, self.n_s
         nprobe, lift, nw, width = self.n_probe, self.lift_off, self.n_w, self.width
         windowed, wd_dofs, wrow = self.window_bay > 0, self.window_dofs, 8 + self.n_probe
+        damped = self.damped
         f64 = ti.f64
 
         @ti.func
@@ -286,7 +288,9 @@ class MeshTrackHook(TrackHook):
                 acc = tv[i]
                 for q in ti.static(range(2 * p + 1)):
                     k = ti.max(0, ti.min(nt - 1, i - p + q)) + nv
-                    acc -= ta[i, q] * u[r, k] + tb[i, q] * ud[r, k]
+                    acc -= ta[i, q] * u[r, k]
+                    if ti.static(damped):
+                        acc -= tb[i, q] * ud[r, k]
                 out[r, nv + i] = acc
             if ti.static(ns > 0):
                 for s in range(ns):

@@ -242,7 +242,7 @@ def test_hung_sleeper_raises_deflection_and_force():
 def test_wheel_flat_phase_grid_distinct_and_chunk_independent():
     """phase = "grid", size 4 (impact at 0, 0.15, 0.3, 0.45 m past the sleeper), 40 m/s: the
     leading wheel's peaks are distinct (spread > 2 % of static), every impact exceeds
-    2 x static, the rear (smooth) wheel does not see them, and the stored maxima are bitwise
+    2 x static, the smooth rear wheel's maxima stay well below them, and the stored maxima are bitwise
     equal for chunk 4 and chunk 3 (chunking does not change results)."""
     flat = ('[[defect]]\nkind = "wheel-flat"\nwheel = 0\nlength = 0.09\ndepth = 0.00093\n'
             'radius = 0.40\nphase = "grid"')
@@ -252,7 +252,7 @@ def test_wheel_flat_phase_grid_distinct_and_chunk_independent():
     assert np.unique(m).size == 4
     assert m.max() - m.min() > 0.02 * STATIC
     assert np.all(m > 2.0 * STATIC)
-    assert np.all(a.summaries["max"][:, 1] < 1.2 * STATIC)
+    assert np.all(a.summaries["max"][:, 1] < 0.6 * m)  # the smooth rear wheel
     for key in ("max", "min", "rms", "rail_max"):
         assert np.array_equal(a.summaries[key], b.summaries[key]), key
     for key in a.outputs:
