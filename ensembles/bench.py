@@ -394,6 +394,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--check-steps", type=int, default=200)
     p.add_argument("--repeats", type=int, default=1)
     p.add_argument("--json", action="store_true")
+    p.add_argument("--mesh", action="store_true",
+                   help="also the fixed-mesh problems (bogie-ch6 on fe-discrete, class-181 on "
+                        "the 10 m bridge) against the numpy peer (benchmarks/bench_mesh.py)")
     # worker-only
     p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     p.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -410,6 +413,11 @@ def main(argv: list[str] | None = None) -> int:
     run_bench(realisations=a.realisations, steps=a.steps, threads=a.threads, peers=peers,
               json=a.json, numpy_steps=a.numpy_steps, ivp_realisations=a.ivp_realisations,
               ivp_steps=a.ivp_steps, check_steps=a.check_steps, repeats=a.repeats)
+    if a.mesh:
+        _checkout_root()
+        from benchmarks import bench_mesh
+
+        bench_mesh.main(["--json"] if a.json else [])
     return 0
 
 

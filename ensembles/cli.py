@@ -116,6 +116,13 @@ def cmd_bench(args) -> int:
     try:
         run_bench(realisations=args.realisations, steps=args.steps, threads=args.threads,
                   peers=tuple(p for p in args.peers.split(",") if p), json=args.json)
+        if args.mesh:
+            from .bench import _checkout_root
+
+            _checkout_root()
+            from benchmarks import bench_mesh
+
+            bench_mesh.main(["--json"] if args.json else [])
     except BenchError as exc:
         print(f"taichi-rail: error: {exc}", file=sys.stderr)
         return 2
@@ -167,6 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=4000, help="RK4 steps timed (default 4000)")
     p.add_argument("--peers", default="numpy,numba,jax,solve_ivp",
                    help="comma-separated peers (default: all; missing ones are reported)")
+    p.add_argument("--mesh", action="store_true",
+                   help="also the fixed-mesh problems (bogie-ch6 on fe-discrete, class-181 on "
+                        "the 10 m bridge) against the numpy peer")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("validate", help="validation suite: ours vs references, one row each")

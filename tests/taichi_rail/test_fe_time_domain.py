@@ -242,8 +242,8 @@ def test_hung_sleeper_raises_deflection_and_force():
 def test_wheel_flat_phase_grid_distinct_and_chunk_independent():
     """phase = "grid", size 4 (impact at 0, 0.15, 0.3, 0.45 m past the sleeper), 40 m/s: the
     leading wheel's peaks are distinct (spread > 2 % of static), every impact exceeds
-    2 x static, the smooth rear wheel's maxima stay well below them, and the stored maxima are bitwise
-    equal for chunk 4 and chunk 3 (chunking does not change results)."""
+    2 x static, the smooth rear wheel's maxima stay well below them, and the stored maxima
+    are bitwise equal for chunk 4 and chunk 3 (chunking does not change results)."""
     flat = ('[[defect]]\nkind = "wheel-flat"\nwheel = 0\nlength = 0.09\ndepth = 0.00093\n'
             'radius = 0.40\nphase = "grid"')
     a = _run(size=4, chunk=4, defect=flat)
