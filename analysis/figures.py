@@ -278,3 +278,91 @@ def plot_force_pdf(samples: np.ndarray, static: np.ndarray, sigma: np.ndarray,
     axes[-1, 0].set_xlabel("contact force P [kN]")
     fig.suptitle(title or "PDF of the contact force")
     return _save(fig, path)
+
+
+def plot_output_sweep(key: str, series: dict[str, list[dict]], units: dict[str, str],
+                      path: Path, title: str = "") -> Path:
+    """Per-realisation outputs (e.g. ``impact_factor``) against a swept value, one panel per
+    output, one line per group of cases that share every other swept value (thesis Figs
+    7.2-7.3 style): the mean as points and line, the 5-95 % quantile range as a band and
+    the min-max range as a lighter band (single-realisation cases, e.g. a smooth track,
+    show as a line of points without bands).
+
+    ``series``: output name -> list of groups, each a mapping with ``label`` (str), ``x``
+    (n,) swept values, and (n,) arrays ``mean``, ``q05``, ``q95``, ``min``, ``max`` and
+    ``n`` (realisations per point). ``units``: output name -> unit string ("1" for
+    ratios)."""
+    plt = _pyplot()
+    names = list(series)
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 3.2 * len(names) + 0.8), sharex=True,
+                             squeeze=False)
+    for ax, name in zip(axes[:, 0], names, strict=True):
+        groups = series[name]
+        colors = _wheel_colors(len(groups))
+        for g, color in zip(groups, colors, strict=True):
+            x = np.asarray(g["x"], dtype=float)
+            order = np.argsort(x)
+            x = x[order]
+            a = {k: np.asarray(g[k], dtype=float)[order]
+                 for k in ("mean", "q05", "q95", "min", "max", "n")}
+            many = a["n"] > 1
+            if many.any():
+                ax.fill_between(x, np.where(many, a["min"], a["mean"]),
+                                np.where(many, a["max"], a["mean"]), color=color, alpha=0.12,
+                                lw=0)
+                ax.fill_between(x, np.where(many, a["q05"], a["mean"]),
+                                np.where(many, a["q95"], a["mean"]), color=color, alpha=0.3,
+                                lw=0)
+            nmax = int(a["n"].max()) if a["n"].size else 0
+            label = g["label"] + (f" (mean, q05-q95, min-max; R <= {nmax})" if nmax > 1
+                                  else "")
+            ax.plot(x, a["mean"], "o-", color=color, ms=4, lw=1.2, label=label)
+        unit = units.get(name, "")
+        ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit not in ("", "1") else " [-]"))
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6.5, loc="best")
+    axes[-1, 0].set_xlabel(key)
+    fig.suptitle(title or f"Per-realisation outputs vs {key}")
+    return _save(fig, path)
+
+
+def plot_impact_factor_distributions(panels: list[dict], path: Path, title: str = "") -> Path:
+    """Distribution of the per-realisation impact factor per case (thesis Fig 7.7 style):
+    one panel per configuration (bridge, train, speed), a histogram (as a PDF) of each
+    random-profile case with the normal PDF of its mean and standard deviation (the thesis
+    assumed normality), and the smooth-track value as a vertical line.
+
+    ``panels``: list of mappings with ``title`` (str), ``smooth`` (float or None) and
+    ``cases``: list of ``(label, values (R,))``."""
+    plt = _pyplot()
+    n = max(1, len(panels))
+    cols = min(3, n)
+    rows = int(np.ceil(n / cols))
+    fig, axes = plt.subplots(rows, cols, figsize=(4.6 * cols, 3.3 * rows + 0.6),
+                             squeeze=False)
+    for ax, panel in zip(axes.ravel(), panels, strict=False):
+        colors = _wheel_colors(len(panel["cases"]))
+        for (label, data), color in zip(panel["cases"], colors, strict=True):
+            data = np.asarray(data, dtype=float)
+            data = data[np.isfinite(data)]
+            if not data.size:
+                continue
+            ax.hist(data, bins=max(5, min(30, int(np.sqrt(data.size)) * 2)), density=True,
+                    color=color, alpha=0.45, label=f"{label} (R = {data.size})")
+            if data.size > 1 and np.std(data, ddof=1) > 0:
+                m, s = float(np.mean(data)), float(np.std(data, ddof=1))
+                grid = np.linspace(m - 4 * s, m + 4 * s, 300)
+                ax.plot(grid, np.exp(-0.5 * ((grid - m) / s) ** 2) / (s * np.sqrt(2 * np.pi)),
+                        color=color, lw=1.5, label=f"normal: mean {m:.4f}, std {s:.4f}")
+        if panel.get("smooth") is not None:
+            ax.axvline(panel["smooth"], color="k", ls="--", lw=1.2,
+                       label=f"smooth track {panel['smooth']:.4f}")
+        ax.set_title(panel["title"], fontsize=9)
+        ax.set_xlabel("impact factor [-]")
+        ax.set_ylabel("PDF")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6.5)
+    for ax in axes.ravel()[len(panels):]:
+        ax.set_visible(False)
+    fig.suptitle(title or "Impact factor distributions")
+    return _save(fig, path)

@@ -15,7 +15,10 @@ Fixed-mesh tracks (choices written down here, where the thesis is silent):
   approach, where the vehicle settles on the irregular profile); the deck starts at 0.
   ``impact_factor`` = max mid-span deflection over the run / the maximum static mid-span
   deflection of the same axle loads over all positions (SPEC §5.5); ``impact_factor_moment``
-  the same for the mid-span moment (an added output name).
+  the same for the mid-span moment (an added output name). With ``with_track`` (§7.4) the
+  static maxima are those of the same rail–sleeper–bridge model (the rail spreads the load),
+  and the wheels must stay on the rail (``run.warmup`` and ``run.distance`` are checked):
+  beyond its free ends the rigid ground is a step of the loaded rail's deflection.
 * Defects (``fe-discrete`` only in this version), drawn per realisation from
   ``default_rng([seed, case, realisation, DEFECT_STREAM])`` (a stream of their own, so adding
   a defect never changes a profile):
@@ -194,6 +197,20 @@ def plan_case(case) -> CasePlan:
     else:
         x_lead0 = -float(run.warmup)
     model = fixed_mesh.build_mesh_model(system, x_lead0=x_lead0)
+    if isinstance(track, BridgeTrack) and track.with_track:
+        # the wheels stay on the rail: its free ends over rigid ground are a step of the
+        # loaded rail's deflection (a wheel rolling off one meets a 1-2 mm wall)
+        m = model.mesh
+        if x_lead0 + float(wx.min()) < m.x_start:
+            raise ModelError("run.warmup", run.warmup,
+                             f"<= {-m.x_start + float(wx.min()):.4g} m with the track on the "
+                             f"bridge (the rear wheel starts on the rail, which begins "
+                             f"{-m.x_start:g} m before the deck; lengthen track.approach)")
+        if x_lead0 + run.distance > m.x_start + m.length:
+            raise ModelError("run.distance", run.distance,
+                             f"<= {m.x_start + m.length - x_lead0:.4g} m with the track on "
+                             "the bridge (the leading wheel must stay on the rail; lengthen "
+                             "track.approach)")
     dt = _time_step(run, omega_max(model, None))
     steps = math.ceil(run.distance / (c * dt) - 1e-9)
     record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
@@ -221,7 +238,14 @@ def plan_case(case) -> CasePlan:
             joint_sleeper = int(np.argmin(np.abs(sx - 0.5 * track.length)))
     if isinstance(track, BridgeTrack):
         P = model.static_loads
-        static_max = (track.static_midspan_max(wx, P), track.static_midspan_moment_max(wx, P))
+        if track.with_track:
+            from taichi_rail.tracks.track_on_bridge import static_probe_max
+
+            static_max = (static_probe_max(model.mesh, 0, wx, P),
+                          static_probe_max(model.mesh, 1, wx, P))
+        else:
+            static_max = (track.static_midspan_max(wx, P),
+                          track.static_midspan_moment_max(wx, P))
     return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
                     flat_sleeper, joint_sleeper, static_max, defects)
 

@@ -11,6 +11,13 @@ Written to ``DIR``: ``report.md`` and
 
 * ``sweep_<key>.png``: sigma_P of each wheel against each numeric swept key, Monte Carlo
   points with their 95 % CI as a band and the prediction as a line;
+* ``outputs_<key>.png``: the per-realisation track outputs (impact factors, bridge
+  deflection and moment, ...) against each numeric swept key, per group of cases sharing
+  the other swept values: mean, 5-95 % quantile band and min-max band (thesis Figs 7.2-7.3);
+* ``impact_factor_distributions.png`` (bridge): histograms of the impact factor of each
+  random-profile case with their normal fit and the smooth-track value (thesis Fig 7.7),
+  beside a table of the irregularity increment (mean and 99th percentile of the random
+  cases minus the smooth case) and EN 1991-2 Annex C φ′ and φ″ for the same span and speed;
 * ``caseNNN_extremes.png``: PDFs (histograms) of each realisation's max and min of P;
 * ``caseNNN_outputs.png``: PDFs of the per-realisation outputs (``contact_force_peak``
   and whatever the track model records, e.g. impact factors);
@@ -157,6 +164,16 @@ def write_report(path: str | Path, out: str | Path) -> Path:
     if figs:
         lines += ["## σ_P against the swept values", ""]
         lines += [f"![{title}]({name})" for name, title in figs] + [""]
+
+    figs = _output_sweep_figures(campaign, reads, out, figures)
+    if figs:
+        lines += ["## Outputs against the swept values", "",
+                  "Each per-realisation output of the track model against each numeric swept "
+                  "key, one line per group of cases sharing the other swept values: the mean "
+                  "(points), the 5-95 % quantile band and the min-max band of the stable "
+                  "realisations.", ""]
+        lines += [f"![{title}]({name})" for name, title in figs] + [""]
+    lines += _bridge_section(campaign, reads, out, figures)
 
     for pos, (case, rd) in enumerate(zip(cases, reads, strict=True)):
         lines += _case_section(campaign.cases[pos], case, rd, out, figures)
@@ -324,3 +341,209 @@ def _outputs(case: dict, rd: dict) -> list[str]:
                      _fmt(q50, 4), _fmt(q95, 4), _fmt(np.max(x), 4)])
     return ["Outputs per realisation:", ""] + _table(
         ["output", "mean", "std", "q05", "q50", "q95", "max"], rows) + [""]
+
+
+OUTPUT_ORDER = ("impact_factor", "impact_factor_moment", "bridge_deflection_max",
+                "bridge_moment_max", "rail_displacement_max", "rail_moment_max",
+                "pad_force_max", "ballast_force_max")
+"""Panel order of the output figures (track outputs; others follow alphabetically)."""
+
+
+def _numeric(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _stable_outputs(rd: dict) -> dict[str, np.ndarray]:
+    """The per-realisation track outputs of the stable realisations (finite values)."""
+    ok = ~rd["unstable"]
+    out = {}
+    for name, v in rd["outputs"].items():
+        x = np.asarray(v, dtype=float)[ok]
+        out[name] = x[np.isfinite(x)]
+    return out
+
+
+def _irregularity_label(spec_case) -> str:
+    psd = spec_case.psd
+    if psd is None:
+        return "smooth"
+    cls = getattr(psd, "track_class", None)
+    return psd.name + (f" class {cls}" if cls is not None else "")
+
+
+def _output_sweep_figures(campaign, reads: list[dict], out: Path,
+                          figures) -> list[tuple[str, str]]:
+    """``outputs_<key>.png`` for every numeric swept key along which some group of cases
+    (equal in every other swept value but ``ensemble.*``) has two or more values; only for
+    stores whose track records outputs."""
+    values = [_stable_outputs(rd) for rd in reads]
+    names = sorted({n for v in values for n in v if v[n].size},
+                   key=lambda n: (OUTPUT_ORDER.index(n) if n in OUTPUT_ORDER
+                                  else len(OUTPUT_ORDER), n))
+    if not names:
+        return []
+    made = []
+    sweeps = [rd["sweep"] for rd in reads]
+    keys = sorted({k for sw in sweeps for k in sw})
+    for key in keys:
+        sel = [i for i, sw in enumerate(sweeps) if _numeric(sw.get(key))]
+        others = sorted({k for i in sel for k in sweeps[i] if k != key
+                         and not k.startswith("ensemble.")})
+        # drop the other keys that take one value in every selected case
+        shown = [k for k in others
+                 if len({repr(sweeps[i].get(k)) for i in sel}) > 1]
+        groups: dict[tuple, list[int]] = {}
+        def irr(i: int, key: str = key) -> str:
+            # along an irregularity key (e.g. the track class) only the PSD names the group
+            c = campaign.cases[i]
+            if key.startswith("irregularity."):
+                return "smooth" if c.psd is None else c.psd.name
+            return _irregularity_label(c)
+
+        for i in sel:
+            gk = tuple(repr(sweeps[i].get(k)) for k in others) + (irr(i),)
+            groups.setdefault(gk, []).append(i)
+        if not any(len({float(sweeps[i][key]) for i in g}) > 1 for g in groups.values()):
+            continue
+        series: dict[str, list[dict]] = {n: [] for n in names}
+        for members in groups.values():
+            i0 = members[0]
+            parts = [f"{k.split('.')[-1]}={sweeps[i0][k]}" for k in shown
+                     if k in sweeps[i0] and not k.startswith("irregularity.")]
+            label = ", ".join(parts + [irr(i0)])
+            for n in names:
+                pts = [(float(sweeps[i][key]), values[i][n]) for i in members
+                       if n in values[i] and values[i][n].size]
+                if not pts:
+                    continue
+                series[n].append({
+                    "label": label, "x": [p[0] for p in pts],
+                    "mean": [float(np.mean(v)) for _, v in pts],
+                    "q05": [float(np.quantile(v, 0.05)) for _, v in pts],
+                    "q95": [float(np.quantile(v, 0.95)) for _, v in pts],
+                    "min": [float(np.min(v)) for _, v in pts],
+                    "max": [float(np.max(v)) for _, v in pts],
+                    "n": [v.size for _, v in pts]})
+        series = {n: g for n, g in series.items() if g}
+        if not series:
+            continue
+        name = f"outputs_{_slug(key)}.png"
+        label = f"{key} [{SWEEP_UNITS[key]}]" if key in SWEEP_UNITS else key
+        figures.plot_output_sweep(label, series, store.OUTPUT_UNITS, out / name,
+                                  title=f"{campaign.name}: per-realisation outputs vs {key}")
+        made.append((name, f"outputs vs {key}"))
+    return made
+
+
+def _configuration(spec_case) -> tuple[str, ...]:
+    """What the irregularity increment compares at: everything but the profile."""
+    s = spec_case.system
+    return (repr(s.track), repr(s.train), repr(s.contact), repr(float(s.speed)))
+
+
+def _t975(dof: int) -> float:
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, dof))
+
+
+BRIDGE_NOTE = (
+    "What this comparison means: Δ is the change of the mean impact factor (and of its 99th "
+    "percentile) caused by the random profile alone, for this one vehicle model on this one "
+    "PSD class, at this span and speed, over the stated number of profiles (95 % CI with "
+    "Student's t). EN 1991-2 Annex C φ″ is a design envelope for the part of the dynamic "
+    "increment due to track irregularity under real trains on real track (standard "
+    "maintenance; ½φ″ for careful maintenance), calibrated on many vehicles and "
+    "measurements, with L_Φ = span and n0 = the first natural frequency of the FE beam; "
+    "1 + φ′ + φ″ is the whole code factor that the smooth-track IF and the random "
+    "percentiles sit beside. It is not what Δ estimates: a Δ below φ″ says this model and PSD "
+    "stay inside the code envelope, not that the code is conservative for real traffic, and "
+    "a Δ above it would say the model or PSD is harsher than the code assumes. Annex C "
+    "applies to v <= 200 km/h (55.6 m/s); larger speeds are marked *.")
+
+
+def _minus(a: float, b: float | None) -> float:
+    return math.nan if b is None else a - b
+
+
+def _bridge_section(campaign, reads: list[dict], out: Path, figures) -> list[str]:
+    """Impact factors of the bridge cases: smooth-track values beside EN 1991-2 φ′, and
+    the Monte Carlo irregularity increment beside φ″ (see :data:`BRIDGE_NOTE`), with the
+    distribution figure."""
+    from analysis.oracles import en1991_phi_double_prime, en1991_phi_prime
+
+    pos = [i for i, c in enumerate(campaign.cases)
+           if getattr(c.system.track, "model", "") == "bridge"
+           and "impact_factor" in _stable_outputs(reads[i])
+           and _stable_outputs(reads[i])["impact_factor"].size]
+    if not pos:
+        return []
+    groups: dict[tuple, list[int]] = {}
+    for i in pos:
+        groups.setdefault(_configuration(campaign.cases[i]), []).append(i)
+    smooth_rows, rows, panels = [], [], []
+    for members in groups.values():
+        c0 = campaign.cases[members[0]]
+        track, v = c0.system.track, float(c0.system.speed)
+        span = float(track.span)
+        n0 = float(track.natural_frequencies(1)[0])
+        phi1 = float(en1991_phi_prime(v, span, n0))
+        phi2 = float(en1991_phi_double_prime(v, span, n0))
+        star = "*" if v > 200 / 3.6 else ""
+        smooth = [i for i in members if campaign.cases[i].psd is None]
+        IFs = (float(np.mean(_stable_outputs(reads[smooth[0]])["impact_factor"]))
+               if smooth else None)
+        where = (f"{_fmt(span)} m, {_fmt(n0, 2)} Hz, {_fmt(v)} m/s{star}")
+        if smooth:
+            o = _stable_outputs(reads[smooth[0]])
+            IFm = (float(np.mean(o["impact_factor_moment"]))
+                   if "impact_factor_moment" in o and o["impact_factor_moment"].size else None)
+            smooth_rows.append([str(reads[smooth[0]]["index"]), where,
+                                _fmt(v / (2 * span * n0), 3), _fmt(IFs, 4), _fmt(IFm, 4),
+                                _fmt(1 + phi1, 4), _fmt(1 + phi1 + phi2, 4)])
+        cases = []
+        for i in members:
+            if campaign.cases[i].psd is None:
+                continue
+            x = _stable_outputs(reads[i])["impact_factor"]
+            R = x.size
+            m = float(np.mean(x))
+            sd = float(np.std(x, ddof=1)) if R > 1 else math.nan
+            half = _t975(R - 1) * sd / math.sqrt(R) if R > 1 else math.nan
+            q99 = float(np.quantile(x, 0.99))
+            z = (m - IFs) / (sd / math.sqrt(R)) if IFs is not None and R > 1 and sd > 0 \
+                else math.nan
+            label = _irregularity_label(campaign.cases[i])
+            rows.append([str(reads[i]["index"]), where, label, str(R), _fmt(IFs, 4),
+                         f"{_fmt(m, 4)} ± {_fmt(half, 4)}", _fmt(_minus(m, IFs), 4), _fmt(z, 2),
+                         _fmt(sd, 4), _fmt(q99, 4), _fmt(_minus(q99, IFs), 4),
+                         _fmt(m + 2.326 * sd, 4), _fmt(float(np.max(x)), 4),
+                         _fmt(phi2, 4), _fmt(1 + phi1 + phi2, 4)])
+            cases.append((label, x))
+        if cases:
+            panels.append({"title": f"case {reads[members[0]]['index']}…: span {_fmt(span)} "
+                                    f"m, {_fmt(v)} m/s", "smooth": IFs, "cases": cases})
+    lines = ["## Bridge impact factors", ""]
+    if smooth_rows:
+        lines += ["Smooth track (deterministic): impact factors of deflection and moment "
+                  "beside EN 1991-2 Annex C for real trains, K = v/(2 L_Φ n0), L_Φ = span:",
+                  ""]
+        lines += _table(["case", "span, n0, speed", "K", "IF", "IF moment", "1 + φ′",
+                         "1 + φ′ + φ″"], smooth_rows) + [""]
+    if rows:
+        lines += ["Irregularity increment Δ = (random-profile IF) − (smooth IF at the same "
+                  "bridge, train and speed); mean with its 95 % CI, z = Δ / standard error, "
+                  "the empirical 99th percentile (interpolated; with R < 100 it lies among "
+                  "the largest few values) and the normal estimate mean + 2.326 std (as the "
+                  "thesis, §7.2.2):", ""]
+        lines += _table(["case", "span, n0, speed", "profile", "R", "IF smooth",
+                         "mean IF ± 95 %", "Δ mean", "z", "std", "q99", "Δ q99",
+                         "mean + 2.326 std", "max", "φ″ (EN 1991-2)", "1 + φ′ + φ″"],
+                        rows) + [""]
+        lines += [BRIDGE_NOTE, ""]
+    if panels:
+        name = "impact_factor_distributions.png"
+        figures.plot_impact_factor_distributions(
+            panels, out / name, title=f"{campaign.name}: impact factor per case")
+        lines += [f"![impact factor distributions]({name})", ""]
+    return lines

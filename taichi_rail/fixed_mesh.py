@@ -384,29 +384,34 @@ def build_mesh_model(system, *, x_lead0: float) -> MeshEnsembleModel:
 
 def max_frequency(model: MeshEnsembleModel, offsets: tuple[float, ...] = (0.0, 0.25, 0.5)
                   ) -> float:
-    """Highest natural frequency ``omega_max`` [rad/s] of the undamped linearised system with
-    the wheels where they are at ``t = 0`` and shifted by ``offsets`` element lengths (the
-    contact stiffness on a node couples the stiffest), all support elements active."""
+    """Highest natural frequency ``omega_max`` [rad/s] of the undamped linearised system, all
+    support elements active, over the wheel positions that matter: where the wheels are at
+    ``t = 0`` and with the leading wheel at mid-mesh, each shifted by ``offsets`` element
+    lengths (a Hertz spring between nodes couples the light rotation DOFs, on a node the
+    nodal mass: both are tried). A wheel that starts off the mesh (a bridge's approach) is
+    thereby counted on it too."""
     m = model.mesh
     nv, nt = model.n_v, model.n_t
     Kt = m.support_stiffness(np.ones(m.n_s))
+    n = nv + nt
+    M = np.zeros((n, n))
+    M[:nv, :nv], M[nv:, nv:] = model.M_v, m.M
+    start = model.wheel_positions(0.0)
+    mid = start - start[0] + m.x_start + 0.5 * m.length
     best = 0.0
-    for off in offsets:
-        x = model.wheel_positions(0.0) + off * m.element_length
-        dofs, N, _ = m.weights_at(x)
-        n = nv + nt
-        M = np.zeros((n, n))
-        K = np.zeros((n, n))
-        M[:nv, :nv], K[:nv, :nv] = model.M_v, model.K_v
-        M[nv:, nv:], K[nv:, nv:] = m.M, Kt
-        if not model.prescribed:
-            for j in range(model.n_w):
-                e = np.zeros(n)
-                e[model.wheel_dofs[j]] = 1.0
-                np.add.at(e, nv + dofs[j], -N[j])
-                K += model.k_H[j] * np.outer(e, e)
-        w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
-        best = max(best, float(np.sqrt(max(w2[-1], 0.0))))
+    for base in (start, mid):
+        for off in offsets:
+            dofs, N, _ = m.weights_at(base + off * m.element_length)
+            K = np.zeros((n, n))
+            K[:nv, :nv], K[nv:, nv:] = model.K_v, Kt
+            if not model.prescribed:
+                for j in range(model.n_w):
+                    e = np.zeros(n)
+                    e[model.wheel_dofs[j]] = 1.0
+                    np.add.at(e, nv + dofs[j], -N[j])
+                    K += model.k_H[j] * np.outer(e, e)
+            w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
+            best = max(best, float(np.sqrt(max(w2[-1], 0.0))))
     return best
 
 

@@ -56,8 +56,11 @@ class BridgeTrack(TrackModel):
     mu: mass per length [kg/m]. elements: number of equal beam elements [-].
     damping_ratio: ζ [-]; when > 0, Rayleigh damping C = a0 M + a1 K with ratio ζ in modes
         1 and 2, a0 = 2ζω1ω2/(ω1 + ω2) [1/s], a1 = 2ζ/(ω1 + ω2) [s].
-    with_track: the track on the bridge of §7.4; not available in this version (must be
-        False).
+    with_track: the track on the bridge of §7.4 (:mod:`~taichi_rail.tracks.track_on_bridge`):
+        an Euler rail on pads, sleepers and ballast, ``approach`` past each abutment.
+    approach, bay: rail length past each abutment [m] (9.2), sleeper spacing [m] (0.6).
+    rail_EI [N m²], rail_mu [kg/m]: the rail (Table 6.1: 2.07e11 × 2.35e-5, 56).
+    k_pad, k_ballast [N/m], m_sleeper [kg]: 4.0e8, 6.32e7, 250 (undamped, §7.4).
     """
 
     span: float = 10.0
@@ -67,6 +70,13 @@ class BridgeTrack(TrackModel):
     elements: int = 24
     damping_ratio: float = 0.0
     with_track: bool = False
+    approach: float = 9.2
+    bay: float = 0.6
+    rail_EI: float = 2.07e11 * 2.35e-5
+    rail_mu: float = 56.0
+    k_pad: float = 4.0e8
+    k_ballast: float = 6.32e7
+    m_sleeper: float = 250.0
 
     model = "bridge"
     source = ("Hegarty 2007 Ch. 7, Table 7.1 (short span; 35 m: I 0.514, 70 m: I 3.214 m^4), "
@@ -78,7 +88,16 @@ class BridgeTrack(TrackModel):
         "mu": TrackParameter(1.2e4, "kg/m", "mass per length"),
         "elements": TrackParameter(24, "-", "number of Euler beam elements"),
         "damping_ratio": TrackParameter(0.0, "-", "Rayleigh damping ratio in modes 1 and 2"),
-        "with_track": TrackParameter(False, "-", "track on the bridge (not available)"),
+        "with_track": TrackParameter(False, "-", "the track on the bridge (thesis §7.4)"),
+        "approach": TrackParameter(9.2, "m", "rail past each abutment (with_track)"),
+        "bay": TrackParameter(0.6, "m", "sleeper spacing (with_track)"),
+        "rail_EI": TrackParameter(2.07e11 * 2.35e-5, "N m^2", "rail bending stiffness "
+                                  "(with_track)"),
+        "rail_mu": TrackParameter(56.0, "kg/m", "rail mass per length (with_track)"),
+        "k_pad": TrackParameter(4.0e8, "N/m", "rail pad stiffness (with_track)"),
+        "k_ballast": TrackParameter(6.32e7, "N/m", "ballast stiffness per sleeper "
+                                    "(with_track)"),
+        "m_sleeper": TrackParameter(250.0, "kg", "sleeper mass (with_track)"),
     }
 
     def __post_init__(self) -> None:
@@ -95,10 +114,11 @@ class BridgeTrack(TrackModel):
                              "a finite number in [0, 1) [-]")
         if not isinstance(self.with_track, (bool, np.bool_)):
             raise ModelError("track.with_track", self.with_track, "True or False")
-        if self.with_track:
-            raise ModelError("track.with_track", self.with_track,
-                             "False (the track on the bridge, SPEC §5.5 / thesis §7.4, is not "
-                             "available in this version)")
+        for key, unit in (("approach", "m"), ("bay", "m"), ("rail_EI", "N m^2"),
+                          ("rail_mu", "kg/m"), ("k_pad", "N/m"), ("k_ballast", "N/m"),
+                          ("m_sleeper", "kg")):
+            check_positive(f"track.{key}", getattr(self, key), unit)
+
 
     # ------------------------------------------------------------------ geometry and DOFs
     @property
@@ -203,6 +223,10 @@ class BridgeTrack(TrackModel):
         """
         from ..fixed_mesh import FixedMesh, hermite_coefficients
 
+        if self.with_track:
+            from .track_on_bridge import track_on_bridge_mesh
+
+            return track_on_bridge_mesh(self)
         M, C, K = self.fe_matrices()
         h = self.element_length
         ne = int(self.elements)

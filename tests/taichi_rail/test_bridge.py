@@ -28,8 +28,8 @@ def test_defaults_and_validation():
     b = BridgeTrack()
     assert b.model == "bridge" and b.n_dof == 48
     assert set(BridgeTrack.PARAMETERS) == set(b.parameters())
-    with pytest.raises(ModelError, match="not available"):
-        BridgeTrack(with_track=True)
+    with pytest.raises(ModelError):
+        BridgeTrack(with_track=True, k_pad=-1.0)
     with pytest.raises(ModelError):
         BridgeTrack(elements=1)
     with pytest.raises(ModelError):

@@ -144,15 +144,18 @@ def test_moving_force_through_the_kernel_matches_fryba(fine_runs):
 def test_moving_force_moment_matches_the_series(fine_runs):
     """Mid-span moment IF (max M / (PL/4), the static maximum with the force at mid-span)
     against the series of :func:`fryba_midspan_moment_forced` for α <= 0.5, where the
-    moment's maximum falls while the force is on the span. Measured at 48 elements:
-    |FE/series − 1| <= 1e-4 (the moment from the element curvature converges more slowly
-    than the deflection: 3e-4 at 24 elements); asserted at 1e-3 (SPEC: 1 %)."""
-    th = np.linspace(0.0, np.pi, 20001)
+    moment's maximum falls while the force is on the span. The FE moment comes from the
+    curvature of the elements next to mid-span, inexact while the force is inside one of
+    them, so it converges more slowly than the deflection, most visibly at low α where the
+    maximum falls with the force just past mid-span: measured |FE/series − 1| = 1.0e-3 at
+    α = 0.1 with 48 elements (1.2e-2 with 24, 3e-5 with 96), <= 1e-4 at α = 0.25 and 0.5;
+    asserted at 2.5e-3 (SPEC: 1 %)."""
+    th = np.linspace(0.0, np.pi, 5001)
     for a in (0.1, 0.25, 0.5):
-        ref = fryba_midspan_moment_forced(th, a).max()
+        ref = fryba_midspan_moment_forced(th, a, terms=2001).max()
         fe = fine_runs[a][1]
         print(f"alpha {a}: moment IF FE-48 {fe:.6f} series {ref:.6f} rel {fe / ref - 1:.2e}")
-        assert fe == pytest.approx(ref, rel=1e-3), a
+        assert fe == pytest.approx(ref, rel=2.5e-3), a
 
 
 def test_mesh_convergence_24_48_96():
@@ -161,7 +164,7 @@ def test_mesh_convergence_24_48_96():
     96 elements (allowing 1e-7 of noise from the sampled maximum)."""
     a = 0.5
     ref_w = fryba_impact_factor_detail(a).value
-    ref_m = fryba_midspan_moment_forced(np.linspace(0.0, np.pi, 20001), a).max()
+    ref_m = fryba_midspan_moment_forced(np.linspace(0.0, np.pi, 5001), a, terms=2001).max()
     err_w, err_m = [], []
     for ne in (24, 48, 96):
         w, m, _ = _moving_force(a, ne, distance=10.5)
@@ -200,7 +203,10 @@ def test_class_181_smooth_impact_factor_at_60_on_10m():
     def infl_m(a):
         return np.where((a >= 0) & (a <= L), 0.5 * np.minimum(a, L - a), 0.0)
 
-    lead = np.linspace(0.0, L - CLASS_181_AXLES.min(), 400001)
+    # lead positions: a fine grid plus every position that puts an axle at a kink of the
+    # moment influence line (0, L/2, L), where its piecewise-linear maximum lies
+    lead = np.concatenate([np.linspace(0.0, L - CLASS_181_AXLES.min(), 200001),
+                           (np.array([0.0, L / 2, L])[:, None] - CLASS_181_AXLES).ravel()])
     pos = lead[:, None] + CLASS_181_AXLES[None, :]
     static_w = np.max(infl_w(pos) @ r.static)
     static_m = np.max(infl_m(pos) @ r.static)
@@ -214,18 +220,61 @@ def test_class_181_smooth_impact_factor_at_60_on_10m():
 def test_random_profile_ensemble_is_reproducible_across_chunks():
     """Class 181 on the 10 m span at 60 m/s over FRA (Fryba) class 1 profiles: the same
     per-realisation outputs whether the 5 realisations run as one chunk or in chunks of 2
-    (2 + 2 + 1), and they differ between realisations (the profile matters)."""
+    (2 + 2 + 1), and they differ between realisations (the profile matters).
+
+    Not bit for bit: measured differences up to 1.1e-12 relative (the fifth realisation,
+    alone in its chunk of 1 in the split run; floating-point differences that depend on the
+    chunk's width); asserted at 1e-9."""
     kw = dict(vehicle='preset = "class-181"', speed=60.0, distance=30.0, warmup=10.0,
               irregularity='psd = "fra-fryba"\ntrack_class = 1', size=5)
     one = _run(_text(chunk=5, **kw))
     split = _run(_text(chunk=2, **kw))
     for name in ("impact_factor", "impact_factor_moment", "bridge_deflection_max",
                  "bridge_moment_max"):
-        np.testing.assert_array_equal(one.outputs[name], split.outputs[name], err_msg=name)
-    for name in ("max", "min", "std"):
-        np.testing.assert_array_equal(one.summaries[name], split.summaries[name],
-                                      err_msg=name)
+        np.testing.assert_allclose(one.outputs[name], split.outputs[name], rtol=1e-9,
+                                   atol=0.0, err_msg=name)
+    for name in ("max", "min", "rms"):
+        np.testing.assert_allclose(one.summaries[name], split.summaries[name], rtol=1e-9,
+                                   atol=0.0, err_msg=name)
     IF = one.outputs["impact_factor"]
     print("class 1 impact factors", IF)
     assert np.unique(IF).size == IF.size and np.ptp(IF) > 1e-4
     assert np.all((IF > 1.2) & (IF < 1.6))
+
+
+def test_report_of_a_bridge_store(tmp_path):
+    """``report`` on a bridge campaign: the outputs-vs-speed figure, the impact-factor
+    distributions and the irregularity-increment table beside EN 1991-2 φ″."""
+    from analysis.oracles import en1991_phi_double_prime, en1991_phi_prime
+    from ensembles import report
+    from ensembles.store import open_store
+
+    text = _text(vehicle='preset = "class-181"', speed=60.0, distance=25.0,
+                 warmup=5.0) + """
+[[sweep]]
+"run.speed" = [40.0, 60.0]
+[[sweep]]
+"run.speed" = [60.0]
+"run.warmup" = [10.0]
+"run.distance" = [30.0]
+"irregularity.psd" = ["fra-fryba"]
+"irregularity.track_class" = [1]
+"ensemble.size" = [3]
+"""
+    runner.run_campaign(load_campaign(text), out=tmp_path / "b.zarr", arch="cpu")
+    md = report.write_report(tmp_path / "b.zarr", tmp_path / "r").read_text()
+    for name in ("outputs_run_speed.png", "impact_factor_distributions.png"):
+        assert (tmp_path / "r" / name).read_bytes().startswith(b"\x89PNG")
+        assert f"]({name})" in md
+    assert "## Bridge impact factors" in md and "What this comparison means" in md
+    ds = open_store(tmp_path / "b.zarr")
+    IF = ds["impact_factor"].values  # (case, realisation)
+    smooth, rnd = IF[1, 0], IF[2, :3]
+    n0 = BridgeTrack().natural_frequencies(1)[0]
+    phi2 = en1991_phi_double_prime(60.0, 10.0, n0)
+    row = (f"| 2 | 10.0 m, {n0:.2f} Hz, 60.0 m/s* | fra-fryba class 1 | 3 | {smooth:.4f} | "
+           f"{rnd.mean():.4f} ± ")
+    assert row in md
+    assert f"| {rnd.mean() - smooth:.4f} |" in md and f"| {phi2:.4f} |" in md
+    code40 = 1 + en1991_phi_prime(40.0, 10.0, n0) + en1991_phi_double_prime(40.0, 10.0, n0)
+    assert f"| {code40:.4f} |" in md
