@@ -294,9 +294,14 @@ def plot_output_sweep(key: str, series: dict[str, list[dict]], units: dict[str, 
     ratios)."""
     plt = _pyplot()
     names = list(series)
-    fig, axes = plt.subplots(len(names), 1, figsize=(8, 3.2 * len(names) + 0.8), sharex=True,
-                             squeeze=False)
-    for ax, name in zip(axes[:, 0], names, strict=True):
+    n_groups = max(len(g) for g in series.values())
+    legend_h = 0.19 * (n_groups + 1) + 0.2
+    fig, axes = plt.subplots(len(names) + 1, 1, figsize=(9, 3.0 * len(names) + legend_h + 0.8),
+                             squeeze=False,
+                             gridspec_kw={"height_ratios": [3.0] * len(names) + [legend_h]})
+    leg_ax = axes[-1, 0]
+    axes = axes[:-1]
+    for row, (ax, name) in enumerate(zip(axes[:, 0], names, strict=True)):
         groups = series[name]
         colors = _wheel_colors(len(groups))
         for g, color in zip(groups, colors, strict=True):
@@ -314,13 +319,19 @@ def plot_output_sweep(key: str, series: dict[str, list[dict]], units: dict[str, 
                                 np.where(many, a["q95"], a["mean"]), color=color, alpha=0.3,
                                 lw=0)
             nmax = int(a["n"].max()) if a["n"].size else 0
-            label = g["label"] + (f" (mean, q05-q95, min-max; R <= {nmax})" if nmax > 1
-                                  else "")
+            label = g["label"] + (f" (R <= {nmax})" if nmax > 1 else "")
             ax.plot(x, a["mean"], "o-", color=color, ms=4, lw=1.2, label=label)
         unit = units.get(name, "")
         ax.set_ylabel(f"{name}" + (f" [{unit}]" if unit not in ("", "1") else " [-]"))
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=6.5, loc="best")
+        if row:
+            ax.sharex(axes[0, 0])
+        else:  # one legend below the panels (the groups are the same in each)
+            handles, labels = ax.get_legend_handles_labels()
+    leg_ax.axis("off")
+    leg_ax.legend(handles, labels, fontsize=7, loc="center", ncol=1, frameon=False,
+                  title="points: mean; bands: 5-95 % quantiles and min-max over realisations",
+                  title_fontsize=7)
     axes[-1, 0].set_xlabel(key)
     fig.suptitle(title or f"Per-realisation outputs vs {key}")
     return _save(fig, path)

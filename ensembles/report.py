@@ -387,8 +387,8 @@ def _output_sweep_figures(campaign, reads: list[dict], out: Path,
     keys = sorted({k for sw in sweeps for k in sw})
     for key in keys:
         sel = [i for i, sw in enumerate(sweeps) if _numeric(sw.get(key))]
-        others = sorted({k for i in sel for k in sweeps[i] if k != key
-                         and not k.startswith("ensemble.")})
+        others = list(dict.fromkeys(k for i in sel for k in sweeps[i] if k != key
+                                    and not k.startswith("ensemble.")))
         # drop the other keys that take one value in every selected case
         shown = [k for k in others
                  if len({repr(sweeps[i].get(k)) for i in sel}) > 1]
@@ -521,8 +521,9 @@ def _bridge_section(campaign, reads: list[dict], out: Path, figures) -> list[str
                          _fmt(phi2, 4), _fmt(1 + phi1 + phi2, 4)])
             cases.append((label, x))
         if cases:
-            panels.append({"title": f"case {reads[members[0]]['index']}…: span {_fmt(span)} "
-                                    f"m, {_fmt(v)} m/s", "smooth": IFs, "cases": cases})
+            shown = ", ".join(str(reads[i]["index"]) for i in members)
+            panels.append({"title": f"cases {shown}: span {_fmt(span)} m, {_fmt(v)} m/s",
+                           "smooth": IFs, "cases": cases})
     lines = ["## Bridge impact factors", ""]
     if smooth_rows:
         lines += ["Smooth track (deterministic): impact factors of deflection and moment "

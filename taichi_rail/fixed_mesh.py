@@ -31,6 +31,8 @@ from functools import cached_property
 
 import numpy as np
 import scipy.linalg
+from scipy import sparse
+from scipy.sparse import linalg as sparse_linalg
 
 from .contact import static_compression
 from .errors import ModelError
@@ -174,7 +176,8 @@ class FixedMesh:
     def support_forces(self, u: np.ndarray, v: np.ndarray, scale: np.ndarray
                        ) -> tuple[np.ndarray, np.ndarray]:
         """Compressive pad and ballast forces (R, n_s) [N] for track states (R, n_t) and
-        ballast factors (R, n_s); no tension with ``lift_off`` (same rules as
+        ballast factors (R, n_s); no tension with ``lift_off``, except in the pad of a hung
+        sleeper (factor 0), from which the sleeper hangs (same rules as
         :meth:`~taichi_rail.tracks.fe_discrete.FEDiscreteTrack.support_forces`)."""
         kp, cp, kb, cb = self.support_constants
         r, z = self.support_dofs[:, 0], self.support_dofs[:, 1]
@@ -183,7 +186,10 @@ class FixedMesh:
         pad = kp * dp + cp * vp
         bal = scale * (kb * db + cb * vb)
         if self.lift_off:
-            pad = np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0)
+            # a hung sleeper (ballast factor 0) hangs from its pad, which then carries
+            # tension (thesis §6.4.1: the fastening holds it)
+            hung = scale <= 0.0
+            pad = np.where(hung, pad, np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0))
             bal = np.where(db > 0.0, np.maximum(bal, 0.0), 0.0)
         return pad, bal
 
@@ -285,13 +291,13 @@ class MeshEnsembleModel:
         """Rail displacement under each wheel (R, n_w) [m] at time ``t`` [s]."""
         dofs, N, _ = self.mesh.weights_at(self.wheel_positions(t, offset))
         u = y[:, self.n_v:]
-        return np.einsum("jk,rjk->rj", N, u[:, dofs])
+        return _rowwise(u[:, dofs], N)
 
     def rail_moment(self, y: np.ndarray, t: float = 0.0, offset: float = 0.0) -> np.ndarray:
         """Sagging rail moment under each wheel (R, n_w) [N m] (0 off the mesh)."""
         dofs, _, Mw = self.mesh.weights_at(self.wheel_positions(t, offset))
         u = y[:, self.n_v:]
-        return np.einsum("jk,rjk->rj", Mw, u[:, dofs])
+        return _rowwise(u[:, dofs], Mw)
 
     def compression(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0,
                     offset: float = 0.0) -> np.ndarray:
@@ -410,9 +416,22 @@ def max_frequency(model: MeshEnsembleModel, offsets: tuple[float, ...] = (0.0, 0
                     e[model.wheel_dofs[j]] = 1.0
                     np.add.at(e, nv + dofs[j], -N[j])
                     K += model.k_H[j] * np.outer(e, e)
-            w2 = scipy.linalg.eigh(K, M, eigvals_only=True)
-            best = max(best, float(np.sqrt(max(w2[-1], 0.0))))
+            best = max(best, float(np.sqrt(max(_largest_eigenvalue(K, M), 0.0))))
     return best
+
+
+def _largest_eigenvalue(K: np.ndarray, M: np.ndarray) -> float:
+    """Largest ``λ`` of ``K φ = λ M φ`` (symmetric, M positive definite): Lanczos on the
+    sparse (banded) matrices from a fixed start vector, relative tolerance 1e-10; dense for
+    small systems."""
+    n = K.shape[0]
+    if n <= 64:
+        return float(scipy.linalg.eigh(K, M, eigvals_only=True)[-1])
+    # a fixed start vector: ARPACK's default is random, and dt must not change from one
+    # call to the next (the same campaign gives the same numbers)
+    lam = sparse_linalg.eigsh(sparse.csr_matrix(K), k=1, M=sparse.csr_matrix(M), which="LA",
+                              tol=1e-10, v0=np.ones(n), return_eigenvectors=False)
+    return float(lam[0])
 
 
 def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
@@ -443,20 +462,22 @@ def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
         for _ in range(2 * m.n_s + 2 if m.lift_off else 1):
             Kt = m.support_stiffness(row, pad_on, bal_on)
             lu = scipy.linalg.lu_factor(Kt)
-            u_g = scipy.linalg.lu_solve(lu, m.gravity)
+            gravity = m.gravity.copy()  # a sleeper held by nothing is held at 0: no load
+            gravity[m.support_dofs[~pad_on & ~(bal_on & (row > 0)), 1]] = 0.0
+            u_g = scipy.linalg.lu_solve(lu, gravity)
             T = scipy.linalg.lu_solve(lu, S)
             if not m.lift_off:
                 break
             u = u_g + T @ model.static_loads
             r, z = m.support_dofs[:, 0], m.support_dofs[:, 1]
-            new_pad, new_bal = u[r] - u[z] > 0.0, (u[z] > 0.0) & (row > 0)
+            new_pad, new_bal = (u[r] - u[z] > 0.0) | (row <= 0), (u[z] > 0.0) & (row > 0)
             if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
                 break
             pad_on, bal_on = new_pad, new_bal
         r_g, F = S.T @ u_g, S.T @ T
         P, q = _contact_forces(model, xi0[members], r_g, F, tol, max_iter)
         y[members, :nv] = q
-        y[members, nv:] = u_g + P @ T.T
+        y[members, nv:] = u_g + _rowwise(P[:, None, :], T[None])
     return y
 
 
@@ -477,13 +498,17 @@ def _contact_forces(model: MeshEnsembleModel, xi: np.ndarray, r_g: np.ndarray, F
     for it in range(max_iter):
         za, xa = z[active], xi[active]
         q, P = za[:, :nv], za[:, nv:]
-        delta = q @ E.T - r_g - P @ F.T - xa
+        # row-wise products (einsum, not BLAS): a row's result never depends on its batch
+        delta = (_rowwise(q[:, None, :], E[None]) - r_g - _rowwise(P[:, None, :], F[None])
+                 - xa)
         if it == 0:  # the linearised law first (exact for it): a start in contact
             k = np.broadcast_to(model.k_H, delta.shape)
             law = model.static_loads + model.k_H * (delta - model.delta_s)
         else:
             k, law = model.contact_slope(delta), model.contact_force(delta)
-        res = np.concatenate([q @ model.A_K.T + P @ model.W.T - model.g_v, P - law], axis=1)
+        res = np.concatenate([_rowwise(q[:, None, :], model.A_K[None])
+                              + _rowwise(P[:, None, :], model.W[None]) - model.g_v, P - law],
+                             axis=1)
         J = np.zeros((za.shape[0], n, n))
         J[:, :nv, :nv] = model.A_K
         J[:, :nv, nv:] = model.W
@@ -504,6 +529,14 @@ def _contact_forces(model: MeshEnsembleModel, xi: np.ndarray, r_g: np.ndarray, F
             return z[:, nv:], z[:, :nv]
     raise ModelError("initial state", "no static equilibrium",
                      "a vehicle-track system in contact at rest (Newton did not converge)")
+
+
+def _rowwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``Σ_k a[..., k] b[..., k]`` by a broadcast product and a last-axis sum: each output
+    element is reduced by the same code whatever the batch size (BLAS products and einsum
+    may change their blocking, hence their rounding, with the number of rows, and a chunk
+    of realisations must give the same numbers as any other)."""
+    return np.sum(a * b, axis=-1)
 
 
 def hermite_coefficients(h: float) -> np.ndarray:

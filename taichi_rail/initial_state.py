@@ -451,8 +451,8 @@ class ProfileGrid:
 
         L, d, circ = self.flat_shape.T
         on = L > 0
-        f = wheel_flat_depth(distance, np.where(on, L, 1.0), d, circ / (2.0 * np.pi),
-                             self.flat_phase)
+        f = wheel_flat_depth(distance, np.where(on, L, 1.0), d,
+                             np.where(on, circ, 1.0) / (2.0 * np.pi), self.flat_phase)
         return np.where(on, f, 0.0)
 
     def check_covers(self, model: EnsembleModel, t_end: float) -> None:

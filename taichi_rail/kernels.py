@@ -272,9 +272,10 @@ class MeshTrackHook(TrackHook):
             db = u[r, zd]
             fb = trl[r, s] * (td[7, 0] * db + td[7, 1] * ud[r, zd])
             if ti.static(lift):
-                fp = ti.max(fp, 0.0)
-                if dp <= 0.0:
-                    fp = 0.0
+                if trl[r, s] > 0.0:  # a hung sleeper hangs from its pad (tension allowed)
+                    fp = ti.max(fp, 0.0)
+                    if dp <= 0.0:
+                        fp = 0.0
                 fb = ti.max(fb, 0.0)
                 if db <= 0.0:
                     fb = 0.0

@@ -47,15 +47,17 @@ Conventions and choices (written down where the thesis is silent or wrong):
   (SPEC §5.4), which miss the force's own in-element deflection (mostly the shear kink,
   ≤ ``P l / 4κGA``: 38 µm, 3.5 % of the static deflection, under 100 kN mid-element with
   0.3 m elements; O(l)). :meth:`FEDiscreteTrack.local_flexibility` gives the exact static
-  correction, for the kernel to use or not (a documented choice for the lead).
+  correction. The time-domain kernels do not add it (SPEC §5.4: the rail displacement from
+  the shape functions, as the thesis); the mesh convergence study measures what it costs.
 * Rail bending moment is sagging-positive (tension in the rail foot, like the Hetényi
   ``M`` of SPEC §10): ``M = −E I dθ/dx``.
 * Lift-off (``lift_off = True``, thesis §6.2.2, Dong et al. 1994): a pad carries force only
   while its compression ``Δ_p = w_rail − z_sleeper > 0`` and a ballast element only while
   ``Δ_b = z_sleeper > 0`` (both from the unstressed state); the force is then
   ``max(k Δ + c dΔ/dt, 0)``, else 0, i.e. pad and ballast forces are clipped at zero tension
-  (:meth:`FEDiscreteTrack.support_forces`). The time-domain kernel evaluates this every
-  step; the matrices of :meth:`FEDiscreteTrack.assemble` are the linear (all in contact)
+  (:meth:`FEDiscreteTrack.support_forces`), except the pad of a hung sleeper (ballast
+  factor 0), from which the sleeper hangs (thesis §6.4.1: the fastening takes the
+  tension). The time-domain kernel evaluates this every step; the matrices of :meth:`FEDiscreteTrack.assemble` are the linear (all in contact)
   ones. :meth:`FEDiscreteTrack.static_response` solves the static lift-off problem by an
   active-set iteration.
 """
@@ -698,7 +700,8 @@ class FEDiscreteTrack(TrackModel):
         pad = ps * (self.k_pad * dp + self.c_pad * vp)
         bal = bs * (self.k_ballast * db + self.c_ballast * vb)
         if self.lift_off:
-            pad = np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0)
+            hung = bs <= 0.0  # a hung sleeper hangs from its pad: tension allowed there
+            pad = np.where(hung, pad, np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0))
             bal = np.where(db > 0.0, np.maximum(bal, 0.0), 0.0)
         return pad, bal
 
@@ -761,7 +764,7 @@ class FEDiscreteTrack(TrackModel):
             if not self.lift_off:
                 break
             r, s = lay.w_dofs[lay.sleeper_nodes], lay.sleeper_dofs
-            new_pad = u[r] - u[s] > 0.0
+            new_pad = (u[r] - u[s] > 0.0) | (bs <= 0)  # hung sleepers hang from their pads
             new_bal = (u[s] > 0.0) & (bs > 0)
             if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
                 break

@@ -56,8 +56,9 @@ def test_slow_moving_force_matches_fine_mesh_statics(x_end):
     interdependent Timoshenko element is statically exact; a quarter bay past a sleeper
     (mid-element of the 0.3 m elements) the nodal values are still exact but the shape
     functions miss the in-element deflection, so the deflection there is compared after
-    adding ``local_flexibility`` (without it: about 3 % low, checked too).
-    Measured: < 0.05 % (the residual is the quasi-static lag at 1 m/s)."""
+    adding ``local_flexibility`` (without it: 3.6 % low, checked to be > 1.5 % low).
+    Measured: pad and ballast forces within 0.07 %, deflection within 0.004 % (the residual
+    is the quasi-static lag at 1 m/s)."""
     track = FEDiscreteTrack()
     c, dist = 1.0, 0.1
     model = fixed_mesh.build_mesh_model(
@@ -264,10 +265,6 @@ def test_wheel_flat_phase_grid_distinct(flat_grid_runs):
         np.testing.assert_allclose(a.outputs[key], b.outputs[key], rtol=1e-12, atol=0)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "fixed_mesh.static_equilibrium is not batch-invariant: its `@` products over the "
-    "realisations (BLAS gemm vs gemv) round differently for another chunk composition "
-    "(~1e-16 relative in the initial state); row-wise einsum fixes it"))
 def test_wheel_flat_phase_grid_chunk_bitwise(flat_grid_runs):
     """CONTRACT: ``ensemble.chunk`` does not change results: the stored maxima are bitwise
     equal for chunk 4 and chunk 3."""
