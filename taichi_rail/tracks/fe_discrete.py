@@ -57,7 +57,8 @@ Conventions and choices (written down where the thesis is silent or wrong):
   ``max(k Δ + c dΔ/dt, 0)``, else 0, i.e. pad and ballast forces are clipped at zero tension
   (:meth:`FEDiscreteTrack.support_forces`), except the pad of a hung sleeper (ballast
   factor 0), from which the sleeper hangs (thesis §6.4.1: the fastening takes the
-  tension). The time-domain kernel evaluates this every step; the matrices of :meth:`FEDiscreteTrack.assemble` are the linear (all in contact)
+  tension). The time-domain kernel evaluates this every step; the matrices of
+  :meth:`FEDiscreteTrack.assemble` are the linear (all in contact)
   ones. :meth:`FEDiscreteTrack.static_response` solves the static lift-off problem by an
   active-set iteration.
 """
