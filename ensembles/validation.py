@@ -183,14 +183,89 @@ def _monte_carlo_rows() -> list[CheckResult]:
     return rows
 
 
+def _run_text(text: str) -> dict:
+    """Run the one-case campaign ``text`` (its ensemble size); return the outputs and the
+    per-wheel summaries of the run."""
+    from .runner import run_case
+    from .spec import load_campaign
+
+    camp = load_campaign(text)
+    res = run_case(camp.cases[0], camp.seed)
+    return {"outputs": res.outputs, "summaries": res.summaries, "static": res.static}
+
+
+_FIXED_MESH = """
+[campaign]
+name = "validate"
+seed = 1
+[vehicle]
+{vehicle}
+[track]
+{track}
+[irregularity]
+psd = "none"
+[run]
+speed = {speed}
+distance = {distance}
+warmup = {warmup}
+[ensemble]
+size = 1
+{defect}
+"""
+
+
+def _fixed_mesh_rows() -> list[CheckResult]:
+    """The fixed-mesh tracks through the production kernel (tens of seconds)."""
+    from analysis.oracles import fryba_impact_factor
+    from taichi_rail.tracks.bridge import BridgeTrack
+
+    rows = []
+    bridge = BridgeTrack(elements=48)
+    f1 = float(bridge.natural_frequencies(1)[0])
+    alpha = 0.25
+    speed = alpha * 2.0 * f1 * bridge.span
+    r = _run_text(_FIXED_MESH.format(
+        vehicle='preset = "moving-force"\nload = 100000.0',
+        track='model = "bridge"\nelements = 48', speed=speed, distance=20.0, warmup=0.0,
+        defect=""))
+    rows.append(CheckResult("bridge kernel (48 el.) IF, moving force, alpha = 0.25",
+                            float(r["outputs"]["impact_factor"][0]),
+                            float(fryba_impact_factor(alpha)), 0.01, "Fryba series (SPEC §10)"))
+    r = _run_text(_FIXED_MESH.format(vehicle='preset = "class-181"', track='model = "bridge"',
+                                     speed=60.0, distance=40.0, warmup=5.0, defect=""))
+    rows.append(CheckResult("class-181, 10 m bridge, smooth, 60 m/s: impact factor",
+                            float(r["outputs"]["impact_factor"][0]), 1.340, None,
+                            "thesis §7.2.1 (report)"))
+    flat = ('[[defect]]\nkind = "wheel-flat"\nwheel = 0\nlength = 0.09\ndepth = 0.00093\n'
+            'radius = 0.40\nphase = 0.0')
+    r = _run_text(_FIXED_MESH.format(vehicle='preset = "bogie-ch6"',
+                                     track='model = "fe-discrete"', speed=40.0, distance=11.0,
+                                     warmup=7.0, defect=flat))
+    rows.append(CheckResult("fe-discrete, flat 90 x 0.93 mm at a sleeper, 40 m/s: peak/static",
+                            float(r["summaries"]["max"][0, 0] / r["static"][0]),
+                            4.0, None, "thesis §6.3 / Nielsen & Igeland 1995 (report)"))
+    r = _run_text(_FIXED_MESH.format(vehicle='preset = "bogie-ch6"',
+                                     track='model = "fe-discrete"', speed=40.0, distance=11.0,
+                                     warmup=7.0, defect=""))
+    rows.append(CheckResult("fe-discrete, smooth, 40 m/s: max contact force / static",
+                            float(r["summaries"]["max"].max() / r["static"][0]), 1.05, None,
+                            "thesis §6.2.3, about +-5 % (report)"))
+    rows.append(CheckResult("fe-discrete, smooth, 40 m/s: pad force peak [N]",
+                            float(r["outputs"]["pad_force_max"][0]), 65e3, None,
+                            "thesis §6.2.3 (report)"))
+    return rows
+
+
 CAMPAIGNS = Path(__file__).resolve().parent / "campaigns"
 
 QUICK_CHECKS: tuple[Callable[[], list[CheckResult]], ...] = (
     _k_h_rows, _psd_rows, _table_4_2_rows, _beam_rows, _bridge_rows, _fe_track_rows)
 """Frequency-domain, closed-form and static checks (seconds)."""
 
-FULL_CHECKS: tuple[Callable[[], list[CheckResult]], ...] = (_monte_carlo_rows,)
-"""Monte Carlo checks (tens of seconds: they compile and run the Taichi kernel)."""
+FULL_CHECKS: tuple[Callable[[], list[CheckResult]], ...] = (_monte_carlo_rows,
+                                                            _fixed_mesh_rows)
+"""Monte Carlo and fixed-mesh time-domain checks (a minute or two: they compile and run the
+Taichi kernel)."""
 
 
 def run_checks(quick: bool = False) -> list[CheckResult]:
