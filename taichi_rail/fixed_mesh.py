@@ -417,7 +417,20 @@ def max_frequency(model: MeshEnsembleModel, offsets: tuple[float, ...] = (0.0, 0
                     np.add.at(e, nv + dofs[j], -N[j])
                     K += model.k_H[j] * np.outer(e, e)
             best = max(best, float(np.sqrt(max(_largest_eigenvalue(K, M), 0.0))))
+    if np.any(m.C):
+        # damping proportional to stiffness (a bridge's Rayleigh term) overdamps the highest
+        # modes: their eigenvalues go far out on the negative real axis, beyond omega_max
+        best = max(best, damped_spectral_radius(m.M, m.C, Kt))
     return best
+
+
+def damped_spectral_radius(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> float:
+    """``max |λ|`` [1/s] of ``λ² M + λ C + K = 0`` (the first-order state matrix's
+    eigenvalues), the bound an explicit step needs when damping is large."""
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
+    return float(np.max(np.abs(np.linalg.eigvals(A))))
 
 
 def _largest_eigenvalue(K: np.ndarray, M: np.ndarray) -> float:
