@@ -380,6 +380,8 @@ class KernelShape:
     psi, phi: Zhai's parameters (unused by RK4).
     flats: whether each wheel has a wheel flat (its radius reduction is evaluated in the
     contact law). prescribed: moving forces (the contact forces are the static loads).
+    pattern_kc, pattern_w: per vehicle DOF, the columns where ``A_K`` or ``A_C`` is nonzero
+    and the wheels where ``W`` is (empty: dense).
     """
 
     n_v: int
@@ -392,6 +394,8 @@ class KernelShape:
     phi: float = 0.5
     flats: tuple[bool, ...] = ()
     prescribed: bool = False
+    pattern_kc: tuple[tuple[int, ...], ...] = ()
+    pattern_w: tuple[tuple[int, ...], ...] = ()
 
 
 _KERNELS: dict[KernelShape, Any] = {}
@@ -412,6 +416,10 @@ def _build(shape: KernelShape, hook: TrackHook):
     linear, rk4 = shape.linear, shape.integrator == "rk4"
     prescribed = shape.prescribed
     flats = shape.flats or (False,) * nw
+    pattern_kc, pattern_w = shape.pattern_kc, shape.pattern_w
+    if not pattern_kc:  # no pattern given: dense
+        pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
+        pattern_w = tuple(tuple(range(nw)) for _ in range(nv))
     psi, phi = shape.psi, shape.phi
     rail, track_accel, track_record, window, shift = hook.functions(ti)
     wbay = hook.window_bay
@@ -475,13 +483,17 @@ def _build(shape: KernelShape, hook: TrackHook):
     @ti.func
     def vehicle_accel(y, v, P, AK: ti.template(), AC: ti.template(), gv: ti.template(),
                       W: ti.template()):
+        # only the nonzero entries are generated (their pattern is compile-time): a train's
+        # vehicles are uncoupled and a diagonal mass puts each contact force on its wheel
+        # alone, so a dense unrolling would grow as n_v² and compile for minutes; skipping
+        # a zero term changes no bit of the result
         a = ti.Vector.zero(f64, nv)
         if ti.static(nv_state > 0):
             for i in ti.static(range(nv)):
                 acc = gv[i]
-                for k in ti.static(range(nv)):
+                for k in ti.static(pattern_kc[i]):
                     acc -= AK[i, k] * y[k] + AC[i, k] * v[k]
-                for j in ti.static(range(nw)):
+                for j in ti.static(pattern_w[i]):
                     acc -= W[i, j] * P[j]
                 a[i] = acc
         return a
@@ -637,10 +649,18 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
                         wheel_dofs=tuple(int(i) for i in model.wheel_dofs), track=hook.key,
                         linear=model.linear, integrator=integ.name,
                         psi=getattr(integ, "psi", 0.5), phi=getattr(integ, "phi", 0.5),
-                        flats=flats, prescribed=bool(getattr(model, "prescribed", False)))
+                        flats=flats, prescribed=bool(getattr(model, "prescribed", False)),
+                        pattern_kc=_pattern((np.asarray(model.A_K) != 0)
+                                            | (np.asarray(model.A_C) != 0)),
+                        pattern_w=_pattern(np.asarray(model.W) != 0))
     if shape not in _KERNELS:
         _KERNELS[shape] = _build(shape, hook)
     return _KERNELS[shape], hook
+
+
+def _pattern(nonzero: np.ndarray) -> tuple[tuple[int, ...], ...]:
+    """Per row, the columns of ``nonzero`` (bool, 2-D) that are True."""
+    return tuple(tuple(int(k) for k in np.flatnonzero(row)) for row in nonzero)
 
 
 def _f64(a: np.ndarray) -> np.ndarray:

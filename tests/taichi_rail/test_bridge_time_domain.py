@@ -113,6 +113,18 @@ def test_moment_series_helper():
     m1 = fryba_midspan_moment_forced(th, 0.25, terms=2001)
     m2 = fryba_midspan_moment_forced(th, 0.25, terms=4001)
     assert np.max(np.abs(m1 - m2)) < 1e-6
+    # the dynamic remainder's algebra: q_j/v0 = (remainder + sin(jθ)/j²)/j² must give the
+    # oracle's mid-span deflection (analysis.oracles.midspan_normalised)
+    from analysis.oracles import midspan_normalised
+
+    a = 0.37
+    j = np.arange(1, 400, 2, dtype=float)
+    t = th[:, None]
+    rem = (np.sin(j * t) * a**2 / (j**2 * (j**2 - a**2))
+           - a * np.sin(j**2 * t / a) / (j * (j**2 - a**2)))
+    q = (rem + np.sin(j * t) / j**2) / j**2
+    w = (96 / np.pi**4) * np.sum(q * np.sin(j * np.pi / 2), axis=1)
+    np.testing.assert_allclose(w, midspan_normalised(th, a, terms=399), atol=1e-12)
 
 
 # α = v/(2 f1 L): 0.1 … 1; at α = 0.8 the series' maximum comes after the force has left
