@@ -377,3 +377,26 @@ def plot_impact_factor_distributions(panels: list[dict], path: Path, title: str 
         ax.set_visible(False)
     fig.suptitle(title or "Impact factor distributions")
     return _save(fig, path)
+
+
+def plot_phase_peaks(curves: dict[str, tuple[np.ndarray, np.ndarray]], bay: float,
+                     path: Path, title: str = "") -> Path:
+    """Peak contact force of the flatted wheel against where the flat first meets the rail
+    in the sleeper bay (thesis §6.3.2), one line per case.
+
+    ``curves``: label -> (phase [m] past the sleeper, (n,); peak / static [-], (n,)).
+    ``bay``: sleeper spacing [m] (the x range; sleepers at 0 and ``bay``)."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for (label, (x, y)), color in zip(curves.items(), _wheel_colors(len(curves)), strict=True):
+        order = np.argsort(x)
+        ax.plot(np.asarray(x)[order], np.asarray(y)[order], "o-", color=color, label=label)
+    for s in (0.0, bay):
+        ax.axvline(s, color="0.6", lw=0.8, ls="--")
+    ax.set_xlabel("first contact of the flat past a sleeper [m]")
+    ax.set_ylabel("peak contact force / static [-]")
+    ax.set_xlim(-0.02 * bay, 1.02 * bay)
+    ax.set_title(title or "wheel-flat impact vs position in the bay")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, path)

@@ -174,6 +174,7 @@ def write_report(path: str | Path, out: str | Path) -> Path:
                   "realisations.", ""]
         lines += [f"![{title}]({name})" for name, title in figs] + [""]
     lines += _bridge_section(campaign, reads, out, figures)
+    lines += _defect_section(campaign, reads, out, figures)
 
     for pos, (case, rd) in enumerate(zip(cases, reads, strict=True)):
         lines += _case_section(campaign.cases[pos], case, rd, out, figures)
@@ -547,4 +548,70 @@ def _bridge_section(campaign, reads: list[dict], out: Path, figures) -> list[str
         figures.plot_impact_factor_distributions(
             panels, out / name, title=f"{campaign.name}: impact factor per case")
         lines += [f"![impact factor distributions]({name})", ""]
+    return lines
+
+
+def _defect_section(campaign, reads: list[dict], out: Path, figures) -> list[str]:
+    """Thesis Ch. 6 extras: the wheel-flat phase study (``phase = "grid"``: realisation r of
+    N first meets the rail r·bay/N past the sleeper) as a figure of peak force against the
+    impact position, and the dipped-joint peaks beside Jenkins's P1/P2 (thesis eq 2.7) with
+    the parameters used."""
+    from analysis.oracles import JENKINS_TRACK_P2, jenkins_p1_p2
+    from taichi_rail.system import assemble_vehicle_part
+
+    lines: list[str] = []
+    curves: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    bay = None
+    joint_rows = []
+    for spec_case, rd in zip(campaign.cases, reads, strict=True):
+        d = getattr(spec_case, "defects", None)
+        if not d:
+            continue
+        track = spec_case.system.track
+        sweep = ", ".join(f"{k} = {v}" for k, v in rd["sweep"].items()) or "case"
+        for f in d.flats:
+            if f.phase == "grid" and rd["done"].all() and rd["summaries"]["max"].size:
+                bay = float(track.bay)
+                size = rd["size"]
+                ok = ~rd["unstable"]
+                x = (bay * np.arange(size) / size)[ok]
+                y = rd["summaries"]["max"][ok, f.flat.wheel] / rd["static"][f.flat.wheel]
+                curves[f"{sweep} (wheel {f.flat.wheel})"] = (x, y)
+        for joint in d.joints:
+            vm, k_H, static, _ = assemble_vehicle_part(spec_case.system)
+            P0 = float(static[0])
+            mt1 = float(track.mu * track.bay)
+            p1, p2 = jenkins_p1_p2(static_load=P0, speed=rd["speed"],
+                                   joint_angle_total=2.0 * joint.slope,
+                                   unsprung_mass=float(vm.wheel_mass[0]),
+                                   hertz_stiffness=float(k_H[0]), track_mass_p1=mt1)
+            mx = rd["summaries"]["max"]
+            joint_rows.append([sweep, _fmt(rd["speed"]), _fmt(np.mean(mx[:, 0]) / 1e3),
+                               _fmt(np.max(mx[:, 0]) / 1e3),
+                               _fmt(np.max(mx[:, 1:]) / 1e3) if mx.shape[1] > 1 else "–",
+                               _fmt(p1 / 1e3), _fmt(p2 / 1e3)])
+            joint_params = (f"P0 = {P0:.1f} N, 2α = {2.0 * joint.slope:g} rad (the two mean "
+                            f"ramp slopes), M_u = {float(vm.wheel_mass[0]):g} kg, h = k_H = "
+                            f"{float(k_H[0]):.4g} N/m (eq 2.16), M_T1 = {mt1:.1f} kg (the rail "
+                            f"over one bay; the thesis gives none), M_T2 = "
+                            f"{JENKINS_TRACK_P2['M_T2']:g} kg, K_T2 = "
+                            f"{JENKINS_TRACK_P2['K_T2']:.3g} N/m, C_T = "
+                            f"{JENKINS_TRACK_P2['C_T']:.3g} N s/m")
+    if curves:
+        name = "wheel_flat_phase.png"
+        figures.plot_phase_peaks(curves, bay, out / name)
+        lines += ["## Wheel flat: impact force against its position in the bay", "",
+                  "Phase ensembles (`phase = \"grid\"`): the peak contact force of the "
+                  "flatted wheel over the recording window (one impact) against where the "
+                  "flat first meets the rail past the sleeper; the force peak follows about "
+                  "0.07-0.12 m later (thesis §6.3.2, conclusion 5).", "",
+                  f"![wheel-flat impact vs position in the bay]({name})", ""]
+    if joint_rows:
+        lines += ["## Dipped joint beside Jenkins's P1/P2", "",
+                  "Peak contact forces [kN] over the realisations (mean and max of the "
+                  "leading wheel's maxima, max of the trailing wheels) beside thesis eq 2.7 "
+                  f"with {joint_params}. The formulas assume a V-shaped joint; the dip here "
+                  "is a raised cosine with no kink (no true P1).", ""]
+        lines += _table(["case", "speed [m/s]", "lead max, mean", "lead max, max",
+                         "trailing max", "Jenkins P1", "Jenkins P2"], joint_rows) + [""]
     return lines

@@ -84,3 +84,44 @@ def test_history_psd_of_a_cosine():
     assert Om[np.argmax(S[:, 0])] == pytest.approx(Om0, abs=2 * (Om[1] - Om[0]))
     assert trapezoid(S[:, 0], Om) == pytest.approx(A**2 / 2, rel=0.02)
     assert math.isclose(Om[-1], math.pi / (c * dt), rel_tol=1e-6)  # Nyquist in rad/m
+
+
+FE_DEFECT = """
+[campaign]
+name = "fe-defects"
+[vehicle]
+preset = "bogie-ch6"
+[track]
+model = "fe-discrete"
+[irregularity]
+psd = "none"
+[[defect]]
+{defect}
+[run]
+speed = 40.0
+distance = 11.0
+warmup = 7.0
+[ensemble]
+size = 2
+"""
+
+
+@pytest.mark.parametrize(("defect", "heading"), [
+    ('kind = "wheel-flat"\nphase = "grid"', "Wheel flat: impact force"),
+    ('kind = "dipped-joint"\nposition = "grid"', "Dipped joint beside Jenkins"),
+])
+def test_report_of_fe_defect_campaigns(tmp_path, defect, heading):
+    """Ch. 6 sections: the phase-study figure of a wheel-flat "grid" ensemble, and the
+    dipped-joint peaks beside Jenkins's P1/P2 with its parameters."""
+    from ensembles.report import write_report
+    from ensembles.runner import run_campaign
+    from ensembles.spec import load_campaign
+
+    camp = load_campaign(FE_DEFECT.format(defect=defect))
+    run_campaign(camp, out=tmp_path / "s.zarr")
+    text = write_report(tmp_path / "s.zarr", tmp_path / "rep").read_text()
+    assert heading in text
+    if "flat" in defect:
+        assert (tmp_path / "rep" / "wheel_flat_phase.png").stat().st_size > 5000
+    else:
+        assert "M_T1 = 33.6 kg" in text and "| 40.0 |" in text
