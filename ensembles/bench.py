@@ -396,7 +396,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--mesh", action="store_true",
                    help="also the fixed-mesh problems (bogie-ch6 on fe-discrete, class-181 on "
-                        "the 10 m bridge) against the numpy peer (benchmarks/bench_mesh.py)")
+                        "the 10 m bridge) against the numpy, numba and JAX peers "
+                        "(benchmarks/bench_mesh.py)")
     # worker-only
     p.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     p.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -417,7 +418,8 @@ def main(argv: list[str] | None = None) -> int:
         _checkout_root()
         from benchmarks import bench_mesh
 
-        bench_mesh.main(["--json"] if a.json else [])
+        bench_mesh.main((["--json"] if a.json else [])
+                        + (["--threads", str(a.threads)] if a.threads else []))
     return 0
 
 

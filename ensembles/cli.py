@@ -122,7 +122,8 @@ def cmd_bench(args) -> int:
             _checkout_root()
             from benchmarks import bench_mesh
 
-            bench_mesh.main(["--json"] if args.json else [])
+            bench_mesh.main((["--json"] if args.json else [])
+                            + (["--threads", str(args.threads)] if args.threads else []))
     except BenchError as exc:
         print(f"taichi-rail: error: {exc}", file=sys.stderr)
         return 2
@@ -176,7 +177,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated peers (default: all; missing ones are reported)")
     p.add_argument("--mesh", action="store_true",
                    help="also the fixed-mesh problems (bogie-ch6 on fe-discrete, class-181 on "
-                        "the 10 m bridge) against the numpy peer")
+                        "the 10 m bridge) against the numpy, numba and JAX peers")
     p.set_defaults(func=cmd_bench)
 
     p = sub.add_parser("validate", help="validation suite: ours vs references, one row each")

@@ -11,6 +11,7 @@ import contextlib
 import os
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 ARCHS = ("auto", "cpu", "cuda")
 
@@ -74,6 +75,10 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
     return _current
 
 
+CACHE_TAG = "ticache-1"
+"""Offline-cache directory name of this package's kernel settings (change it with them)."""
+
+
 def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     # Taichi prints a banner at import and "Starting on arch=..." at init, both to stdout:
     # keep stdout clean for machine-readable output (``run --json``). The banner is switched
@@ -84,8 +89,18 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
 
     target = {"auto": ti.cuda if _cuda_available() else ti.cpu, "cpu": ti.cpu,
               "cuda": ti.cuda}[arch]
+    # make_cpu_multithreading_loop=False: Taichi's default CPU loop gives each thread a
+    # grain of hundreds of iterations, so below ~1000 realisations one core did all the
+    # work; without it the realisations spread over every core (measured: fe-discrete,
+    # 64 realisations, 1.0 -> 1.96 cores, 3.6e4 -> 7.1e4 realisation-steps/s; the wagon at
+    # 4096 unchanged). Taichi's offline cache does not key on that flag, so ours has a
+    # directory of its own (unless TI_OFFLINE_CACHE_FILE_PATH says otherwise).
     kwargs = {"arch": target, "default_fp": ti.f64, "default_ip": ti.i32,
-              "offline_cache": True, "log_level": ti.WARN}
+              "offline_cache": True, "log_level": ti.WARN,
+              "make_cpu_multithreading_loop": False}
+    if not os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
+        kwargs["offline_cache_file_path"] = str(Path.home() / ".cache" / "taichi-rail"
+                                                / CACHE_TAG)
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     with contextlib.redirect_stdout(sys.stderr):
