@@ -36,7 +36,7 @@ from scipy.sparse import linalg as sparse_linalg
 
 from .contact import static_compression
 from .errors import ModelError
-from .initial_state import ROUNDOFF_FLOOR, to_band
+from .initial_state import ROUNDOFF_FLOOR, hertz_force, hertz_slope, to_band
 
 PAD_MAX, BALLAST_MAX, RAIL_MOMENT_MAX = range(3)
 """Columns of the track statistics (R, 3 + n_probes): max pad and ballast force [N] over the
@@ -263,20 +263,11 @@ class MeshEnsembleModel:
 
     def contact_force(self, delta: np.ndarray) -> np.ndarray:
         """Contact forces [N] for compressions ``delta`` (…, n_w) [m]."""
-        if self.prescribed:
-            return np.broadcast_to(self.static_loads, np.shape(delta)).copy()
-        if self.linear:
-            return self.static_loads + self.k_H * (delta - self.delta_s)
-        d = np.maximum(delta, 0.0)
-        return self.c_H * d * np.sqrt(d)
+        return hertz_force(self, delta)
 
     def contact_slope(self, delta: np.ndarray) -> np.ndarray:
         """``dP/d delta`` [N/m] (0 for prescribed forces)."""
-        if self.prescribed:
-            return np.zeros(np.shape(delta))
-        if self.linear:
-            return np.broadcast_to(self.k_H, np.shape(delta)).copy()
-        return 1.5 * self.c_H * np.sqrt(np.maximum(delta, 0.0))
+        return hertz_slope(self, delta)
 
     def contact_matrix(self, t: float, offset: float = 0.0) -> np.ndarray:
         """``S`` (n_t, n_w) at time ``t``: rail displacements ``Sᵀ u``, nodal loads ``S P``."""

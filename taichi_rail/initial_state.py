@@ -136,16 +136,11 @@ class EnsembleModel:
 
     def contact_force(self, delta: np.ndarray) -> np.ndarray:
         """Hertz force [N] for compressions ``delta`` [m] of shape (..., n_w)."""
-        if self.linear:
-            return self.static_loads + self.k_H * (delta - self.delta_s)
-        d = np.maximum(delta, 0.0)
-        return self.c_H * d * np.sqrt(d)
+        return hertz_force(self, delta)
 
     def contact_slope(self, delta: np.ndarray) -> np.ndarray:
         """``dP/d delta`` [N/m] at ``delta`` [m], (..., n_w)."""
-        if self.linear:
-            return np.broadcast_to(self.k_H, np.shape(delta)).copy()
-        return 1.5 * self.c_H * np.sqrt(np.maximum(delta, 0.0))
+        return hertz_slope(self, delta)
 
     def track_acceleration(self, y: np.ndarray, v: np.ndarray, P: np.ndarray) -> np.ndarray:
         """Track accelerations (R, n_t) [m/s²] for states ``y, v`` (R, n) and forces (R, n_w)
@@ -219,6 +214,27 @@ class EnsembleModel:
                 if i >= 0:
                     E[j, i] -= self.contact_weight[j, s]
         return E
+
+
+def hertz_force(model, delta: np.ndarray) -> np.ndarray:
+    """The contact law of ``model`` (``linear``, ``static_loads``, ``k_H``, ``delta_s``,
+    ``c_H``; moving forces with ``prescribed``: the loads) at compressions ``delta``
+    (..., n_w) [m] -> forces [N]; the one definition both kinds of model use."""
+    if getattr(model, "prescribed", False):
+        return np.broadcast_to(model.static_loads, np.shape(delta)).copy()
+    if model.linear:
+        return model.static_loads + model.k_H * (delta - model.delta_s)
+    d = np.maximum(delta, 0.0)
+    return model.c_H * d * np.sqrt(d)
+
+
+def hertz_slope(model, delta: np.ndarray) -> np.ndarray:
+    """``dP/d delta`` [N/m] of :func:`hertz_force` (0 for prescribed forces)."""
+    if getattr(model, "prescribed", False):
+        return np.zeros(np.shape(delta))
+    if model.linear:
+        return np.broadcast_to(model.k_H, np.shape(delta)).copy()
+    return 1.5 * model.c_H * np.sqrt(np.maximum(delta, 0.0))
 
 
 def track_gravity_load(system: System) -> np.ndarray | None:
