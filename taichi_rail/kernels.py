@@ -237,13 +237,21 @@ class MeshTrackHook(TrackHook):
 
         @ti.func
         def locate(x, td: ti.template()):
-            # element index (-1 off the mesh) and local coordinate of mesh distance x
+            # element (clamped to the mesh), local coordinate and 1.0 / 0.0 for on / off the
+            # mesh, branch-free: every wheel's code is unrolled in several places, and
+            # selects instead of branches keep the kernel's compile time down
             s = (x + td[6, 0]) * td[6, 1]
             e = ti.cast(ti.floor(s), ti.i32)
             xi = s - ti.cast(e, f64)
-            if e < 0 or e >= ne:
-                e = -1
-            return e, xi
+            on = ti.select((e >= 0) & (e < ne), 1.0, 0.0)
+            return ti.max(0, ti.min(ne - 1, e)), xi, on
+
+        @ti.func
+        def weight(k: ti.template(), e, xi, on, td: ti.template(), tix: ti.template()):
+            # the element's DOF k (0 where constrained) and its shape-function weight (0
+            # there and off the mesh)
+            d = tix[e, k]
+            return ti.max(d, 0), shape(k, xi, td) * ti.select(d >= 0, on, 0.0)
 
         @ti.func
         def shape(k: ti.template(), xi, td: ti.template()):
@@ -254,12 +262,10 @@ class MeshTrackHook(TrackHook):
                  tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                  tix: ti.template(), trl: ti.template()):
             w = 0.0
-            e, xi = locate(xj, td)
-            if e >= 0:
-                for k in ti.static(range(4)):
-                    d = tix[e, k]
-                    if d >= 0:
-                        w += shape(k, xi, td) * u[r, nv + d]
+            e, xi, on = locate(xj, td)
+            for k in ti.static(range(4)):
+                d, wk = weight(k, e, xi, on, td, tix)
+                w += wk * u[r, nv + d]
             return w
 
         @ti.func
@@ -299,12 +305,10 @@ class MeshTrackHook(TrackHook):
                     out[r, rd] -= fp
                     out[r, zd] += fp - fb
             for j in ti.static(range(nw)):
-                e, xi = locate(xs[j], td)
-                if e >= 0:
-                    for k in ti.static(range(4)):
-                        d = tix[e, k]
-                        if d >= 0:
-                            out[r, nv + d] += shape(k, xi, td) * P[j]
+                e, xi, on = locate(xs[j], td)
+                for k in ti.static(range(4)):
+                    d, wk = weight(k, e, xi, on, td, tix)
+                    out[r, nv + d] += wk * P[j]
             # M a = f by the banded Cholesky factor: forward (L z = f), then back (L^T a = z)
             for i in range(nt):
                 acc = out[r, nv + i]
@@ -330,13 +334,12 @@ class MeshTrackHook(TrackHook):
                     ts[r, 0] = ti.max(ts[r, 0], fp)
                     ts[r, 1] = ti.max(ts[r, 1], fb)
             for j in ti.static(range(nw)):
-                e, xi = locate(xs[j], td)
+                e, xi, on = locate(xs[j], td)
                 mom = 0.0
-                if e >= 0:
-                    for k in ti.static(range(4)):
-                        d = tix[e, k]
-                        if d >= 0:
-                            mom += (td[4, k] + xi * td[5, k]) * u[r, nv + d]
+                for k in ti.static(range(4)):
+                    d = tix[e, k]
+                    mk = (td[4, k] + xi * td[5, k]) * ti.select(d >= 0, on, 0.0)
+                    mom += mk * u[r, nv + ti.max(d, 0)]
                 ts[r, 2] = ti.max(ts[r, 2], mom)
             for q in ti.static(range(nprobe)):
                 val = 0.0
@@ -607,13 +610,11 @@ def _build(shape: KernelShape, hook: TrackHook):
                         st[j, SUMSQ] += dP * dP
                         st[j, MAX] = ti.max(st[j, MAX], P[j])
                         st[j, MIN] = ti.min(st[j, MIN], P[j])
-                        if P[j] <= 0.0:
-                            st[j, LOSS] += dt
-                        above = 0.0
-                        if dP > level:
-                            above = 1.0
-                        if above == 1.0 and st[j, ABOVE] == 0.0:
-                            st[j, UPCROSS] += 1.0
+                        # selects, not branches (this block is unrolled for every wheel)
+                        st[j, LOSS] += ti.select(P[j] <= 0.0, dt, 0.0)
+                        above = ti.select(dP > level, 1.0, 0.0)
+                        st[j, UPCROSS] += ti.select((above == 1.0) & (st[j, ABOVE] == 0.0),
+                                                    1.0, 0.0)
                         st[j, ABOVE] = above
                         st[j, RAIL_MAX] = ti.max(st[j, RAIL_MAX],
                                                  rail(y, r, j, c * t_next + wx[j] - xoff, ta,
