@@ -86,16 +86,15 @@ def mesh_flops_per_step(model, hook) -> int:
     supports = 14 * ns
     loads = 40 * nw
     solve = 2 * (2 * p + 1) * nt
-    vehicle = 4 * nv * nv + 2 * nv * nw
+    # the kernel generates the vehicle products for their nonzero pattern only
+    nnz_kc = int(np.count_nonzero((model.A_K != 0) | (model.A_C != 0))) if nv else 0
+    nnz_w = int(np.count_nonzero(model.W)) if nv else 0
+    vehicle = 4 * nnz_kc + 2 * nnz_w
     contact = (20 + 40 + 5) * nw  # Catmull-Rom profile, rail under the wheel, Hertz law
     stage = band + supports + loads + solve + vehicle + contact + 6 * nt + 4 * nv
-    records = 15 * nw + 14 * (hook_record_sleepers(model)) + 40 * nw + 2 * width * hook.n_probe
-    return int(4 * stage + 6 * nt + 6 * nv + records)
-
-
-def hook_record_sleepers(model) -> int:
     lo, hi = model.mesh.record_sleepers
-    return max(0, hi - lo)
+    records = 15 * nw + 14 * max(0, hi - lo) + 40 * nw + 2 * width * hook.n_probe
+    return int(4 * stage + 6 * nt + 6 * nv + records)
 
 
 def _setup(problem: str, R: int, steps: int, seed: int):

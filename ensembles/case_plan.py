@@ -111,7 +111,8 @@ class CasePlan:
     dt [s], steps, record_from, record_to: the step, the number of steps and the recording
     window (step indices whose end state is recorded: ``record_from <= s < record_to``).
     track_model: ``track.model``. x_lead0: the leading wheel's mesh coordinate at t = 0 [m]
-    (fixed mesh). flat_sleeper, joint_sleeper: the sleepers the defect positions refer to.
+    (fixed mesh). flat_origin, joint_origin: track positions [m] of the sleepers the
+    wheel-flat phases and the dipped-joint positions are measured from.
     static_max: maximum static mid-span deflection [m] and moment [N m] (bridge).
     """
 
@@ -123,8 +124,8 @@ class CasePlan:
     record_to: int
     track_model: str
     x_lead0: float | None = None
-    flat_sleeper: int | None = None
-    joint_sleeper: int | None = None
+    flat_origin: float | None = None
+    joint_origin: float | None = None
     static_max: tuple[float, float] | None = None
     defects: Defects = field(default_factory=Defects)
 
@@ -215,7 +216,7 @@ def plan_case(case) -> CasePlan:
     steps = math.ceil(run.distance / (c * dt) - 1e-9)
     record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
     record_to = RECORD_FOREVER
-    flat_sleeper = joint_sleeper = None
+    flat_origin = joint_origin = None
     static_max = None
     if isinstance(track, FEDiscreteTrack):
         n_sx = track.n_sleepers + (int(run.distance / track.bay) + 2 if window else 0)
@@ -223,19 +224,20 @@ def plan_case(case) -> CasePlan:
         if defects.flats:
             f0 = defects.flats[0]
             at_start = x_lead0 + run.warmup + wx[f0.flat.wheel]
-            flat_sleeper = int(np.searchsorted(sx, at_start + 0.5 * track.bay))
-            if flat_sleeper >= sx.size:
+            k0 = int(np.searchsorted(sx, at_start + 0.5 * track.bay))
+            if k0 >= sx.size:
                 raise ModelError("run.warmup", run.warmup, "a run whose flatted wheel meets a "
                                  "sleeper inside the recording window")
-            end = sx[flat_sleeper] + f0.flat.circumference - 0.05
+            flat_origin = float(sx[k0])
+            end = flat_origin + f0.flat.circumference - 0.05
             record_to = math.ceil((end - x_lead0 - wx[f0.flat.wheel]) / (c * dt) - 1e-9)
-            last = sx[flat_sleeper] + track.bay + f0.flat.length
+            last = flat_origin + track.bay + f0.flat.length
             if x_lead0 + wx[f0.flat.wheel] + run.distance < last:
                 raise ModelError("run.distance", run.distance,
                                  f">= {last - x_lead0 - wx[f0.flat.wheel]:.4g} m (the flatted "
                                  "wheel must pass its first impact in any phase)")
         if defects.joints:
-            joint_sleeper = int(np.argmin(np.abs(sx - 0.5 * track.length)))
+            joint_origin = float(sx[np.argmin(np.abs(sx - 0.5 * track.length))])
     if isinstance(track, BridgeTrack):
         P = model.static_loads
         if track.with_track:
@@ -247,7 +249,7 @@ def plan_case(case) -> CasePlan:
             static_max = (track.static_midspan_max(wx, P),
                           track.static_midspan_moment_max(wx, P))
     return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
-                    flat_sleeper, joint_sleeper, static_max, defects)
+                    flat_origin, joint_origin, static_max, defects)
 
 
 def _first_kind(defects: Defects) -> str:
@@ -292,8 +294,6 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
     rngs = [np.random.default_rng([int(seed), int(case.index), int(r), DEFECT_STREAM])
             for r in realisations]
     bay = track.bay
-    n_sx = max(track.n_sleepers, (plan.flat_sleeper or 0) + 1)
-    sx = bay * (0.5 + np.arange(n_sx))
     flat_phase = flat_shape = None
     if d.flats:
         flat_phase = np.zeros((R, model.n_w))
@@ -306,7 +306,7 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
             x_wheel0 = plan.x_lead0 + model.wheel_x[f.wheel]
             for i, r in enumerate(realisations):
                 off = _phase(spec.phase, r, size, bay, rngs[i])
-                flat_phase[i, f.wheel] = sx[plan.flat_sleeper] + off - x_wheel0
+                flat_phase[i, f.wheel] = plan.flat_origin + off - x_wheel0
     values, dx, x0 = profiles.values, profiles.dx, profiles.x0
     if d.joints:
         dxf = min(dx, JOINT_GRID)
@@ -321,13 +321,14 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
         for spec in d.joints:
             for i, r in enumerate(realisations):
                 pos = (spec.position if isinstance(spec.position, float)
-                       else sx[plan.joint_sleeper]
+                       else plan.joint_origin
                        + _phase(spec.position, r, size, bay, rngs[i]))
                 values[i] += DippedJoint(pos, spec.slope, spec.half_length).xi(mesh_x)
         dx, x0 = dxf, x0f
     support = None
     if d.hung:
         lo, hi = track.recording_window
+        sx = bay * (0.5 + np.arange(track.n_sleepers))
         inside = np.flatnonzero((sx >= lo) & (sx <= hi))
         support = np.ones((R, track.n_sleepers))
         for h in d.hung:

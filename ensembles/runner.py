@@ -40,7 +40,6 @@ from taichi_rail import backend, fixed_mesh, kernels
 from taichi_rail.initial_state import EnsembleState
 from taichi_rail.integrators import get_integrator
 from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
-from taichi_rail.system import LinearSystem
 
 from .case_plan import plan_case, realisation_inputs, track_outputs
 from .sampling import ProfileSampler
@@ -112,9 +111,9 @@ class CaseResult:
     outputs: dict[str, np.ndarray] = field(default_factory=dict)
 
 
-def time_step(case, lin: LinearSystem | None = None) -> float:
+def time_step(case) -> float:
     """The case's time step [s]: ``stable_dt`` for ``"auto"``, else the checked user value
-    (:func:`ensembles.case_plan.plan_case`; ``lin`` is accepted for compatibility)."""
+    (:func:`ensembles.case_plan.plan_case`)."""
     return plan_case(case).dt
 
 

@@ -36,7 +36,8 @@ from scipy.sparse import linalg as sparse_linalg
 
 from .contact import static_compression
 from .errors import ModelError
-from .initial_state import ROUNDOFF_FLOOR, hertz_force, hertz_slope, to_band
+from .initial_state import ROUNDOFF_FLOOR, hertz_force, hertz_slope, to_band, vehicle_arrays
+from .supports import active_supports, support_element_forces
 
 PAD_MAX, BALLAST_MAX, RAIL_MOMENT_MAX = range(3)
 """Columns of the track statistics (R, 3 + n_probes): max pad and ballast force [N] over the
@@ -177,21 +178,11 @@ class FixedMesh:
                        ) -> tuple[np.ndarray, np.ndarray]:
         """Compressive pad and ballast forces (R, n_s) [N] for track states (R, n_t) and
         ballast factors (R, n_s); no tension with ``lift_off``, except in the pad of a hung
-        sleeper (factor 0), from which the sleeper hangs (same rules as
-        :meth:`~taichi_rail.tracks.fe_discrete.FEDiscreteTrack.support_forces`)."""
-        kp, cp, kb, cb = self.support_constants
+        sleeper (factor 0), from which the sleeper hangs
+        (:func:`~taichi_rail.supports.support_element_forces`)."""
         r, z = self.support_dofs[:, 0], self.support_dofs[:, 1]
-        dp, vp = u[:, r] - u[:, z], v[:, r] - v[:, z]
-        db, vb = u[:, z], v[:, z]
-        pad = kp * dp + cp * vp
-        bal = scale * (kb * db + cb * vb)
-        if self.lift_off:
-            # a hung sleeper (ballast factor 0) hangs from its pad, which then carries
-            # tension (thesis §6.4.1: the fastening holds it)
-            hung = scale <= 0.0
-            pad = np.where(hung, pad, np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0))
-            bal = np.where(db > 0.0, np.maximum(bal, 0.0), 0.0)
-        return pad, bal
+        return support_element_forces(u[:, r] - u[:, z], v[:, r] - v[:, z], u[:, z], v[:, z],
+                                      *self.support_constants, 1.0, scale, self.lift_off)
 
     def support_stiffness(self, scale: np.ndarray, pad_on: np.ndarray | None = None,
                           ballast_on: np.ndarray | None = None) -> np.ndarray:
@@ -360,8 +351,7 @@ def build_mesh_model(system, *, x_lead0: float) -> MeshEnsembleModel:
     nv = vm.n_dof if vm is not None else 0
     c_H = system.contact.c_H
     if nv:
-        Minv = np.linalg.inv(vm.M)
-        A_K, A_C, g_v, W = Minv @ vm.K, Minv @ vm.C, Minv @ vm.force, Minv[:, vm.wheel_dofs]
+        A_K, A_C, g_v, W = vehicle_arrays(vm)
         M_v, K_v, wd, wx = vm.M, vm.K, np.asarray(vm.wheel_dofs), np.asarray(vm.wheel_x)
     else:
         z = np.zeros((0, 0))
@@ -474,7 +464,7 @@ def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
                 break
             u = u_g + T @ model.static_loads
             r, z = m.support_dofs[:, 0], m.support_dofs[:, 1]
-            new_pad, new_bal = (u[r] - u[z] > 0.0) | (row <= 0), (u[z] > 0.0) & (row > 0)
+            new_pad, new_bal = active_supports(u[r] - u[z], u[z], row)
             if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
                 break
             pad_on, bal_on = new_pad, new_bal

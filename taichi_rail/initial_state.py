@@ -237,6 +237,13 @@ def hertz_slope(model, delta: np.ndarray) -> np.ndarray:
     return 1.5 * model.c_H * np.sqrt(np.maximum(delta, 0.0))
 
 
+def vehicle_arrays(vm) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A_K = M_v⁻¹ K_v, A_C = M_v⁻¹ C_v, g_v = M_v⁻¹ f_v, W = M_v⁻¹[:, wheels])`` of a
+    :class:`~taichi_rail.vehicles.VehicleModel`: the vehicle side of both kinds of model."""
+    Minv = np.linalg.inv(vm.M)
+    return Minv @ vm.K, Minv @ vm.C, Minv @ vm.force, Minv[:, vm.wheel_dofs]
+
+
 def track_gravity_load(system: System) -> np.ndarray | None:
     """The track's own-weight load [N] per track DOF (n_t,), or ``None`` for ``M_t g``.
 
@@ -296,7 +303,7 @@ def build_model(system: System | LinearSystem, *, linear: bool | None = None,
                          "a co-moving track with a diagonal (lumped) mass matrix, banded C "
                          f"and K (bandwidth <= {MAX_BAND}) and one or two track DOFs under "
                          "each wheel (the time-domain kernels of this version)")
-    Minv = np.linalg.inv(vm.M)
+    A_K, A_C, g_v, W = vehicle_arrays(vm)
     cidx = np.full((nw, 2), -1, dtype=np.int64)
     cw = np.zeros((nw, 2))
     cl = np.zeros((nw, 2))
@@ -318,8 +325,8 @@ def build_model(system: System | LinearSystem, *, linear: bool | None = None,
     cd = np.asarray(tm.contact_dofs, dtype=np.int64)
     return EnsembleModel(
         n_v=nv, n_t=nt, n_w=nw, wheel_dofs=np.asarray(vm.wheel_dofs, dtype=np.int64),
-        contact_dofs=np.where(cd >= 0, cd + nv, -1), A_K=Minv @ vm.K, A_C=Minv @ vm.C,
-        g_v=Minv @ vm.force, W=Minv[:, vm.wheel_dofs], band=band, track_K=track_K,
+        contact_dofs=np.where(cd >= 0, cd + nv, -1), A_K=A_K, A_C=A_C,
+        g_v=g_v, W=W, band=band, track_K=track_K,
         track_C=track_C, track_g=track_g, contact_index=cidx, contact_weight=cw,
         contact_load=cl, wheel_x=np.asarray(vm.wheel_x, dtype=float),
         static_loads=np.asarray(lin.static_loads), k_H=np.asarray(lin.k_H, dtype=float),

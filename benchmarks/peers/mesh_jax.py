@@ -27,13 +27,14 @@ flats, no moving window, no records. Compiled code is kept on disk when
 from __future__ import annotations
 
 import importlib.util
-import os
 import time
 from typing import Any
 
 import numpy as np
 
 from taichi_rail.initial_state import to_band
+
+from .jax_peer import _configure as configure_jax  # CPU, float64, persistent cache
 
 NAME = "jax"
 
@@ -45,22 +46,8 @@ def unavailable() -> str | None:
     return None if importlib.util.find_spec("jax") else "jax is not installed"
 
 
-def _configure() -> Any:
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
-    jax.config.update("jax_platforms", "cpu")
-    cache = os.environ.get("JAX_COMPILATION_CACHE_DIR")
-    if cache:
-        jax.config.update("jax_compilation_cache_dir", cache)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-        jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return jax
-
-
 def _build(nv: int, p: int, damped: bool, lift: bool, has_supports: bool) -> Any:
-    jax = _configure()
+    jax = configure_jax()
     import jax.numpy as jnp
     from jax import lax
 

@@ -73,6 +73,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ModelError, check_positive
+from ..supports import active_supports, support_element_forces
 from ..vehicles import GRAVITY
 from .base import TrackModel, TrackParameter
 
@@ -696,15 +697,9 @@ class FEDiscreteTrack(TrackModel):
         u = np.asarray(u, dtype=float)
         v = np.zeros_like(u) if udot is None else np.asarray(udot, dtype=float)
         r, s = lay.w_dofs[lay.sleeper_nodes], lay.sleeper_dofs
-        dp, vp = u[..., r] - u[..., s], v[..., r] - v[..., s]
-        db, vb = u[..., s], v[..., s]
-        pad = ps * (self.k_pad * dp + self.c_pad * vp)
-        bal = bs * (self.k_ballast * db + self.c_ballast * vb)
-        if self.lift_off:
-            hung = bs <= 0.0  # a hung sleeper hangs from its pad: tension allowed there
-            pad = np.where(hung, pad, np.where(dp > 0.0, np.maximum(pad, 0.0), 0.0))
-            bal = np.where(db > 0.0, np.maximum(bal, 0.0), 0.0)
-        return pad, bal
+        return support_element_forces(u[..., r] - u[..., s], v[..., r] - v[..., s],
+                                      u[..., s], v[..., s], self.k_pad, self.c_pad,
+                                      self.k_ballast, self.c_ballast, ps, bs, self.lift_off)
 
     def load_vector(self, load_positions: np.ndarray | float, loads: np.ndarray | float
                     ) -> np.ndarray:
@@ -765,8 +760,7 @@ class FEDiscreteTrack(TrackModel):
             if not self.lift_off:
                 break
             r, s = lay.w_dofs[lay.sleeper_nodes], lay.sleeper_dofs
-            new_pad = (u[r] - u[s] > 0.0) | (bs <= 0)  # hung sleepers hang from their pads
-            new_bal = (u[s] > 0.0) & (bs > 0)
+            new_pad, new_bal = active_supports(u[r] - u[s], u[s], bs)
             if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
                 break
             pad_on, bal_on = new_pad, new_bal

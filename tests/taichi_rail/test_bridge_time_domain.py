@@ -231,23 +231,19 @@ def test_class_181_smooth_impact_factor_at_60_on_10m():
 
 def test_random_profile_ensemble_is_reproducible_across_chunks():
     """Class 181 on the 10 m span at 60 m/s over FRA (Fryba) class 1 profiles: the same
-    per-realisation outputs whether the 5 realisations run as one chunk or in chunks of 2
-    (2 + 2 + 1), and they differ between realisations (the profile matters).
-
-    Not bit for bit: measured differences up to 1.1e-12 relative (the fifth realisation,
-    alone in its chunk of 1 in the split run; floating-point differences that depend on the
-    chunk's width); asserted at 1e-9."""
+    per-realisation outputs, bit for bit (CONTRACT: the chunk does not change results),
+    whether the 5 realisations run as one chunk or in chunks of 2 (2 + 2 + 1), and they
+    differ between realisations (the profile matters)."""
     kw = dict(vehicle='preset = "class-181"', speed=60.0, distance=30.0, warmup=10.0,
               irregularity='psd = "fra-fryba"\ntrack_class = 1', size=5)
     one = _run(_text(chunk=5, **kw))
     split = _run(_text(chunk=2, **kw))
     for name in ("impact_factor", "impact_factor_moment", "bridge_deflection_max",
                  "bridge_moment_max"):
-        np.testing.assert_allclose(one.outputs[name], split.outputs[name], rtol=1e-9,
-                                   atol=0.0, err_msg=name)
+        np.testing.assert_array_equal(one.outputs[name], split.outputs[name], err_msg=name)
     for name in ("max", "min", "rms"):
-        np.testing.assert_allclose(one.summaries[name], split.summaries[name], rtol=1e-9,
-                                   atol=0.0, err_msg=name)
+        np.testing.assert_array_equal(one.summaries[name], split.summaries[name],
+                                      err_msg=name)
     IF = one.outputs["impact_factor"]
     print("class 1 impact factors", IF)
     assert np.unique(IF).size == IF.size and np.ptp(IF) > 1e-4
