@@ -48,6 +48,7 @@ if __package__ in (None, ""):
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.peers import problem as pb  # noqa: E402
+from taichi_rail.packs import from_packs, to_packs  # noqa: E402
 
 _VEC = re.compile(r"= f(add|sub|mul|div|neg)\b[^=]*?<(\d+) x double>")
 _SCAL = re.compile(r"= f(add|sub|mul|div|neg)\b(?: [a-z]+)* double ")
@@ -176,21 +177,6 @@ def build_pack_kernel(eq: pb.WagonEquations, L: int) -> Any:
                         stats[p, j, q, l] = st[5 * j + q, l]
 
     return kernel
-
-
-def to_packs(a: np.ndarray, L: int) -> np.ndarray:
-    """(R, ...) -> (R/L, ..., L), realisation-fastest inside a pack (a C-contiguous copy:
-    the kernel writes into it, and for L = 1 ``ascontiguousarray`` would return a view of
-    ``a`` itself)."""
-    R = a.shape[0]
-    b = a.reshape((R // L, L) + a.shape[1:])
-    return np.array(np.moveaxis(b, 1, -1), order="C")
-
-
-def from_packs(b: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`to_packs`."""
-    a = np.moveaxis(b, -1, 1)
-    return np.ascontiguousarray(a.reshape((-1,) + a.shape[2:]))
 
 
 class PackEngine:

@@ -50,6 +50,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from taichi_rail.packs import CPU_PACK
+
 DEFAULT_PEERS = ("numpy", "numba", "jax", "solve_ivp")
 COMPILED = ("taichi", "numba", "jax")
 """Engines with a compilation step (cold and warm compile times are measured for these)."""
@@ -176,7 +178,8 @@ def run_bench(*, realisations: int = 4096, steps: int = 4000, threads: int | Non
     engines = ["taichi"] + [p for p in PEERS if p in peers]
     result: dict[str, Any] = {
         "case": pb.CASE, "realisations": realisations, "threads": bound["cores"],
-        "dt": dt, "flops_per_step": flops, "machine": bound, "engines": {}}
+        "dt": dt, "flops_per_step": flops, "machine": bound, "engines": {},
+        "taichi_pack": CPU_PACK}  # realisations per lane of our kernel (CPU backend)
     with tempfile.TemporaryDirectory(prefix="taichi-rail-bench-") as tmp:
         tmpd = Path(tmp)
         problem.save(tmpd / "problem.npz")

@@ -75,7 +75,7 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
     return _current
 
 
-CACHE_TAG = "ticache-1"
+CACHE_TAG = "ticache-2"
 """Offline-cache directory name of this package's kernel settings (change it with them)."""
 
 
@@ -98,6 +98,17 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     kwargs = {"arch": target, "default_fp": ti.f64, "default_ip": ti.i32,
               "offline_cache": True, "log_level": ti.WARN,
               "make_cpu_multithreading_loop": False}
+    # cache_loop_invariant_global_vars=False: with it on (Taichi's default), Taichi 1.7.4
+    # hoists loads of a vector-typed ndarray out of a loop that also stores to it through
+    # a constant index (the kernel's vehicle accelerations): wrong results, on every
+    # backend, whether matrices are scalarised or not (tests/taichi_rail/test_packs.py has
+    # the 10-line case)
+    kwargs["cache_loop_invariant_global_vars"] = False
+    if target == ti.cpu:
+        # keep Taichi matrices as LLVM vectors on the CPU: the kernel's packs of
+        # realisations (taichi_rail.packs) then compile to packed SIMD arithmetic; with the
+        # default (scalarised) most of it stays scalar (benchmarks/README.md, "Packs")
+        kwargs["real_matrix_scalarize"] = False
     if not os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
         kwargs["offline_cache_file_path"] = str(Path.home() / ".cache" / "taichi-rail"
                                                 / CACHE_TAG)
@@ -110,6 +121,15 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
         raise BackendError(f"arch = 'cuda' was asked for but Taichi runs on {resolved!r}: "
                            "no usable CUDA device")
     return BackendSettings(arch=arch, threads=threads, resolved=resolved)
+
+
+def pack_size() -> int:
+    """Realisations per parallel lane of the ensemble kernel on the backend in force
+    (initialising it with the defaults if needed): :data:`taichi_rail.packs.CPU_PACK` on the
+    CPU, 1 on CUDA (there the lanes are threads; a pack per thread would not coalesce)."""
+    from .packs import CPU_PACK
+
+    return 1 if ensure().resolved == "cuda" else CPU_PACK
 
 
 def ensure() -> BackendSettings:

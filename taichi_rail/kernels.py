@@ -1,18 +1,23 @@
 """The Taichi ensemble kernel (ARCHITECTURE "The ensemble kernel").
 
-One realisation per parallel lane (the outermost loop of :func:`advance`'s kernel), the time
-loop inside it; state, profiles and reductions are arrays shaped by realisation (C order:
-a realisation's state is contiguous, the CPU layout). The model matrices are passed as small
-arrays; the shape of the problem (``n_v``, track DOFs and bandwidth, wheels, which DOFs the
-wheels sit on, Hertz law, integrator) is fixed at compile time, so the small vehicle
-matrix-vector products and the band offsets unroll; the loop over track DOFs does not.
-A kernel is compiled once per :class:`KernelShape` (and cached on disk by Taichi).
+One *pack* of ``L`` realisations per parallel lane (the outermost loop of :func:`advance`'s
+kernel), the time loop inside it (:mod:`taichi_rail.packs`: every per-realisation value is
+an ``L``-vector, so the CPU runs packed SIMD arithmetic across realisations; ``L = 1`` on
+CUDA, 4 on the CPU). Inside the kernel the per-realisation arrays are laid out
+``(R / L, ..., L)``; :func:`advance` takes and returns the public ``(R, ...)`` arrays. The
+model matrices are passed as small arrays; the shape of the problem (``n_v``, track DOFs
+and bandwidth, wheels, which DOFs the wheels sit on, Hertz law, integrator, ``L``) is fixed
+at compile time, so the small vehicle matrix-vector products and the band offsets unroll;
+the loop over track DOFs does not. A kernel is compiled once per :class:`KernelShape` (and
+cached on disk by Taichi).
 
 Tracks plug in through a :class:`TrackHook`: the kernel body is written once and calls the
 hook's Taichi functions for the rail displacement at a contact point and for the track
-DOFs' accelerations under the contact forces. The vehicle DOFs of a lane are kept in
-registers; the track DOFs in per-realisation arrays (the track columns of the state arrays,
-plus five (R, n) stage buffers for RK4), so a track may have hundreds of DOFs.
+DOFs' accelerations under the contact forces. Every DOF of a pack (vehicle and track)
+lives in the pack-layout state arrays and in five (R / L, n, L) RK4 stage buffers, loaded
+and stored as ``L``-vectors (L1-resident; the RK4 bookkeeping is one runtime loop over the
+DOFs instead of unrolled vehicle code, which keeps the compile time down), so a track may
+have hundreds of DOFs; the contact forces of a pack are a register matrix (wheel, pack).
 :class:`BandedTrackHook` serves every co-moving track (rigid: no DOFs; discrete masses:
 bandwidth 0; the FD beam in convected coordinates: bandwidth 2, non-symmetric).
 
@@ -29,13 +34,13 @@ import numpy as np
 
 from .initial_state import EnsembleModel, EnsembleState, ProfileGrid, to_band
 from .integrators import Integrator, get_integrator
+from .packs import aligned_zeros, check_pack, from_packs, pack_functions, padded, to_packs
 from .records import (
     ABOVE,
     COUNT,
     LOSS,
     MAX,
     MIN,
-    N_STATS,
     RAIL_MAX,
     SUM,
     SUMSQ,
@@ -47,10 +52,9 @@ from .records import (
 class TrackHook:
     """How a track model enters the ensemble kernel (the extension contract).
 
-    The vehicle DOFs of a lane live in registers (small unrolled vectors); the track DOFs
-    live in per-realisation arrays of shape (R, n) (the columns ``n_v ... n - 1`` of the
-    state arrays and of the stage buffers), because a track can have hundreds of DOFs. A
-    hook is built from a model and provides:
+    The DOFs of a pack live in arrays in the pack layout (R / L, n, L) (the state arrays
+    and the stage buffers; the track's are the columns ``n_v ... n - 1``). A hook is built
+    from a model and provides:
 
     * ``n_t``: the number of track DOFs, which follow the ``n_v`` vehicle DOFs in the state;
       ``n_ts``: the number of track statistics columns (at least 1);
@@ -58,22 +62,26 @@ class TrackHook:
       are cached by it, so two hooks with the same key must generate the same code);
     * ``params(model, R) -> tuple`` of seven arrays passed to the kernel, in this order:
       four float64 2-D (``ta, tb, tc, td``), one float64 1-D (``tv``), one int32 2-D
-      (``tix``) and one float64 (R, m) per-realisation array (``trl``); their meaning is the
-      hook's business (each has at least one element);
-    * ``functions(ti) -> (rail, accel, record, window, shift)``, five ``@ti.func``:
-      ``rail(u, r, j, xj, ta, tb, tc, td, tv, tix, trl)`` the rail displacement [m] under
-      wheel ``j`` (a compile-time int) of realisation ``r`` from the (R, n) array ``u``, with
-      ``xj`` [m] the distance of the wheel from the leading wheel's start position;
-      ``accel(u, ud, r, P, xs, ta, ..., trl, out)`` writes the track DOFs' accelerations
-      [m/s²] into ``out[r, n_v + i]`` for displacements ``u``, velocities ``ud`` and contact
-      forces ``P`` (length ``n_w``, [N], downward on the rail) with the wheels at ``xs``
-      (length ``n_w``, as ``xj``); ``out`` must not be ``u`` or ``ud``;
-      ``record(u, ud, r, xs, ta, ..., trl, ts)`` folds this step's track probes into the
-      running maxima ``ts[r, :]`` (R, n_ts); ``window(s, dt, c, td)`` the number of bays a
-      moving window has advanced at the start of step ``s`` (0 without one) and
-      ``shift(y, v, ap, r, tc)`` advances the track state of realisation ``r`` by one bay
-      (the kernel subtracts ``window * window_bay`` from every wheel position given to the
-      hook; ``window_bay`` is the hook's attribute, 0 without a window).
+      (``tix``) and one float64 (R, m) per-realisation array (``trl``, given to the kernel
+      in the pack layout); their meaning is the hook's business (each has at least one
+      element);
+    * ``functions(ti, pk) -> (rail, accel, record, window, shift)``, five ``@ti.func``
+      written on packs with the helpers ``pk`` of :func:`taichi_rail.packs.pack_functions`
+      (``pk.ld(u, r, i)`` is the ``L``-vector of DOF ``i`` of pack ``r``):
+      ``rail(u, r, j, xj, ta, tb, tc, td, tv, tix, trl)`` the rail displacements [m]
+      (``L``-vector) under wheel ``j`` (a compile-time int) of pack ``r`` from the array
+      ``u``, with ``xj`` [m] the distance of the wheel from the leading wheel's start
+      position (shared by the pack); ``accel(u, ud, r, P, xs, ta, ..., trl, out)`` writes
+      the track DOFs' accelerations [m/s²] into ``out[r, n_v + i, :]`` for displacements
+      ``u``, velocities ``ud`` and contact forces ``P`` ((n_w, L) matrix, [N], downward on
+      the rail) with the wheels at ``xs`` (length ``n_w``, as ``xj``); ``out`` must not be
+      ``u`` or ``ud``; ``record(u, ud, r, xs, ta, ..., trl, ts)`` folds this step's track
+      probes into the running maxima ``ts[r, :, :]`` (R / L, n_ts, L); ``window(s, dt, c,
+      td)`` the number of bays a moving window has advanced at the start of step ``s`` (0
+      without one) and ``shift(y, v, ap, r, tc)`` advances the track state of pack ``r`` by
+      one bay (the kernel subtracts ``window * window_bay`` from every wheel position given
+      to the hook; ``window_bay`` is the hook's attribute, 0 without a window). Follow the
+      Taichi rules of :mod:`taichi_rail.packs` (no ``-=`` or unary operations on vectors).
 
     The kernel body (integrator stages, contact law, records) is written once and calls only
     these. :class:`BandedTrackHook` serves the co-moving tracks, :class:`MeshTrackHook` the
@@ -88,7 +96,7 @@ class TrackHook:
     def params(self, model: Any, R: int) -> tuple[np.ndarray, ...]:  # pragma: no cover
         raise NotImplementedError
 
-    def functions(self, ti: Any) -> tuple[Any, Any, Any]:  # pragma: no cover - interface
+    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:  # pragma: no cover
         raise NotImplementedError
 
 
@@ -125,17 +133,18 @@ class BandedTrackHook(TrackHook):
         return (_f64(model.track_K), _f64(model.track_C), _f64(model.contact_weight),
                 _f64(model.contact_load), _f64(model.track_g), dummy_i, dummy_r)
 
-    def functions(self, ti: Any) -> tuple[Any, Any, Any]:
+    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
         nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
         nw = len(contact)
+        ld, put, add, row, splat = pk.ld, pk.put, pk.add, pk.row, pk.splat
 
         @ti.func
         def rail(u: ti.template(), r, j: ti.template(), xj, ta: ti.template(),
                  tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                  tix: ti.template(), trl: ti.template()):
-            w = 0.0
+            w = splat(0.0)
             if ti.static(contact[j][0] >= 0):
-                w = tc[j, 0] * u[r, contact[j][0]] + tc[j, 1] * u[r, contact[j][1]]
+                w = tc[j, 0] * ld(u, r, contact[j][0]) + tc[j, 1] * ld(u, r, contact[j][1])
             return w
 
         @ti.func
@@ -144,14 +153,14 @@ class BandedTrackHook(TrackHook):
                   tix: ti.template(), trl: ti.template(), out: ti.template()):
             if ti.static(nt > 0):
                 for i in range(nt):
-                    acc = tv[i]
+                    acc = splat(tv[i])
                     for q in ti.static(range(2 * b + 1)):
                         k = ti.max(0, ti.min(nt - 1, i - b + q)) + nv
-                        acc -= ta[i, q] * u[r, k] + tb[i, q] * ud[r, k]
-                    out[r, nv + i] = acc
+                        acc = acc - (ta[i, q] * ld(u, r, k) + tb[i, q] * ld(ud, r, k))
+                    put(out, r, nv + i, acc)
                 for j in ti.static(range(nw)):
                     for s in ti.static(range(2)):
-                        out[r, contact[j][s]] += td[j, s] * P[j]
+                        add(out, r, contact[j][s], td[j, s] * row(P, j))
 
         @ti.func
         def record(u: ti.template(), ud: ti.template(), r, xs, ta: ti.template(),
@@ -228,18 +237,20 @@ class MeshTrackHook(TrackHook):
                 _f64(td), _f64(m.gravity), _i32(tix),
                 np.ones((R, max(self.n_s, 1))))
 
-    def functions(self, ti: Any) -> tuple[Any, Any, Any]:
+    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
         nv, nt, p, ne, ns = self.n_v, self.n_t, self.band, self.n_e, self.n_s
         nprobe, lift, nw, width = self.n_probe, self.lift_off, self.n_w, self.width
         windowed, wd_dofs, wrow = self.window_bay > 0, self.window_dofs, 8 + self.n_probe
         damped = self.damped
         f64 = ti.f64
+        ld, put, add, row, splat = pk.ld, pk.put, pk.add, pk.row, pk.splat
 
         @ti.func
         def locate(x, td: ti.template()):
             # element (clamped to the mesh), local coordinate and 1.0 / 0.0 for on / off the
             # mesh, branch-free: every wheel's code is unrolled in several places, and
-            # selects instead of branches keep the kernel's compile time down
+            # selects instead of branches keep the kernel's compile time down. The wheel
+            # positions are shared by a pack, so this is scalar code.
             s = (x + td[6, 0]) * td[6, 1]
             e = ti.cast(ti.floor(s), ti.i32)
             xi = s - ti.cast(e, f64)
@@ -261,11 +272,11 @@ class MeshTrackHook(TrackHook):
         def rail(u: ti.template(), r, j: ti.template(), xj, ta: ti.template(),
                  tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                  tix: ti.template(), trl: ti.template()):
-            w = 0.0
+            w = splat(0.0)
             e, xi, on = locate(xj, td)
             for k in ti.static(range(4)):
                 d, wk = weight(k, e, xi, on, td, tix)
-                w += wk * u[r, nv + d]
+                w += wk * ld(u, r, nv + d)
             return w
 
         @ti.func
@@ -273,18 +284,17 @@ class MeshTrackHook(TrackHook):
                     tix: ti.template(), trl: ti.template()):
             rd = nv + tix[ne + s, 0]
             zd = nv + tix[ne + s, 1]
-            dp = u[r, rd] - u[r, zd]
-            fp = td[6, 2] * dp + td[6, 3] * (ud[r, rd] - ud[r, zd])
-            db = u[r, zd]
-            fb = trl[r, s] * (td[7, 0] * db + td[7, 1] * ud[r, zd])
+            uz = ld(u, r, zd)
+            vz = ld(ud, r, zd)
+            dp = ld(u, r, rd) - uz
+            fp = td[6, 2] * dp + td[6, 3] * (ld(ud, r, rd) - vz)
+            factor = ld(trl, r, s)
+            fb = factor * (td[7, 0] * uz + td[7, 1] * vz)
             if ti.static(lift):
-                if trl[r, s] > 0.0:  # a hung sleeper hangs from its pad (tension allowed)
-                    fp = ti.max(fp, 0.0)
-                    if dp <= 0.0:
-                        fp = 0.0
-                fb = ti.max(fb, 0.0)
-                if db <= 0.0:
-                    fb = 0.0
+                # no tension in the ballast; a hung sleeper (factor 0) hangs from its pad,
+                # which then carries tension (selects: the realisations of a pack differ)
+                fp = ti.select(factor > 0.0, ti.select(dp <= 0.0, 0.0, ti.max(fp, 0.0)), fp)
+                fb = ti.select(uz <= 0.0, 0.0, ti.max(fb, 0.0))
             return rd, zd, fp, fb
 
         @ti.func
@@ -292,35 +302,35 @@ class MeshTrackHook(TrackHook):
                   tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                   tix: ti.template(), trl: ti.template(), out: ti.template()):
             for i in range(nt):
-                acc = tv[i]
+                acc = splat(tv[i])
                 for q in ti.static(range(2 * p + 1)):
                     k = ti.max(0, ti.min(nt - 1, i - p + q)) + nv
-                    acc -= ta[i, q] * u[r, k]
+                    acc = acc - ta[i, q] * ld(u, r, k)
                     if ti.static(damped):
-                        acc -= tb[i, q] * ud[r, k]
-                out[r, nv + i] = acc
+                        acc = acc - tb[i, q] * ld(ud, r, k)
+                put(out, r, nv + i, acc)
             if ti.static(ns > 0):
                 for s in range(ns):
                     rd, zd, fp, fb = support(u, ud, r, s, td, tix, trl)
-                    out[r, rd] -= fp
-                    out[r, zd] += fp - fb
+                    add(out, r, rd, 0.0 - fp)
+                    add(out, r, zd, fp - fb)
             for j in ti.static(range(nw)):
                 e, xi, on = locate(xs[j], td)
                 for k in ti.static(range(4)):
                     d, wk = weight(k, e, xi, on, td, tix)
-                    out[r, nv + d] += wk * P[j]
+                    add(out, r, nv + d, wk * row(P, j))
             # M a = f by the banded Cholesky factor: forward (L z = f), then back (L^T a = z)
             for i in range(nt):
-                acc = out[r, nv + i]
+                acc = ld(out, r, nv + i)
                 for q in ti.static(range(p)):
-                    acc -= tc[i, q] * out[r, nv + ti.max(0, i - p + q)]
-                out[r, nv + i] = acc * tc[i, p]
+                    acc = acc - tc[i, q] * ld(out, r, nv + ti.max(0, i - p + q))
+                put(out, r, nv + i, acc * tc[i, p])
             for ii in range(nt):
                 i = nt - 1 - ii
-                acc = out[r, nv + i]
+                acc = ld(out, r, nv + i)
                 for q in ti.static(range(1, p + 1)):
-                    acc -= tc[i, p + q] * out[r, nv + ti.min(nt - 1, i + q)]
-                out[r, nv + i] = acc * tc[i, p]
+                    acc = acc - tc[i, p + q] * ld(out, r, nv + ti.min(nt - 1, i + q))
+                put(out, r, nv + i, acc * tc[i, p])
 
         @ti.func
         def record(u: ti.template(), ud: ti.template(), r, xs, ta: ti.template(),
@@ -329,25 +339,31 @@ class MeshTrackHook(TrackHook):
             if ti.static(ns > 0):
                 lo = ti.cast(td[7, 2], ti.i32)
                 hi = ti.cast(td[7, 3], ti.i32)
+                pad_max = ld(ts, r, 0)
+                ballast_max = ld(ts, r, 1)
                 for s in range(lo, hi):
                     rd, zd, fp, fb = support(u, ud, r, s, td, tix, trl)
-                    ts[r, 0] = ti.max(ts[r, 0], fp)
-                    ts[r, 1] = ti.max(ts[r, 1], fb)
+                    pad_max = ti.max(pad_max, fp)
+                    ballast_max = ti.max(ballast_max, fb)
+                put(ts, r, 0, pad_max)
+                put(ts, r, 1, ballast_max)
+            moment_max = ld(ts, r, 2)
             for j in ti.static(range(nw)):
                 e, xi, on = locate(xs[j], td)
-                mom = 0.0
+                mom = splat(0.0)
                 for k in ti.static(range(4)):
                     d = tix[e, k]
                     mk = (td[4, k] + xi * td[5, k]) * ti.select(d >= 0, on, 0.0)
-                    mom += mk * u[r, nv + ti.max(d, 0)]
-                ts[r, 2] = ti.max(ts[r, 2], mom)
+                    mom += mk * ld(u, r, nv + ti.max(d, 0))
+                moment_max = ti.max(moment_max, mom)
+            put(ts, r, 2, moment_max)
             for q in ti.static(range(nprobe)):
-                val = 0.0
+                val = splat(0.0)
                 for k in ti.static(range(width)):
                     d = tix[ne + ns + q, k]
                     if d >= 0:
-                        val += td[8 + q, k] * u[r, nv + d]
-                ts[r, 3 + q] = ti.max(ts[r, 3 + q], val)
+                        val += td[8 + q, k] * ld(u, r, nv + d)
+                put(ts, r, 3 + q, ti.max(ld(ts, r, 3 + q), val))
 
         @ti.func
         def window(s, dt, c, td: ti.template()):
@@ -361,13 +377,13 @@ class MeshTrackHook(TrackHook):
                   tc: ti.template()):
             if ti.static(windowed):
                 for i in range(nt - wd_dofs):
-                    y[r, nv + i] = y[r, nv + i + wd_dofs]
-                    v[r, nv + i] = v[r, nv + i + wd_dofs]
-                    ap[r, nv + i] = ap[r, nv + i + wd_dofs]
+                    put(y, r, nv + i, ld(y, r, nv + i + wd_dofs))
+                    put(v, r, nv + i, ld(v, r, nv + i + wd_dofs))
+                    put(ap, r, nv + i, ld(ap, r, nv + i + wd_dofs))
                 for i in range(nt - wd_dofs, nt):
-                    y[r, nv + i] = tc[i, 2 * p + 1]
-                    v[r, nv + i] = 0.0
-                    ap[r, nv + i] = 0.0
+                    put(y, r, nv + i, splat(tc[i, 2 * p + 1]))
+                    put(v, r, nv + i, splat(0.0))
+                    put(ap, r, nv + i, splat(0.0))
 
         return rail, accel, record, window, shift
 
@@ -384,7 +400,8 @@ class KernelShape:
     flats: whether each wheel has a wheel flat (its radius reduction is evaluated in the
     contact law). prescribed: moving forces (the contact forces are the static loads).
     pattern_kc, pattern_w: per vehicle DOF, the columns where ``A_K`` or ``A_C`` is nonzero
-    and the wheels where ``W`` is (empty: dense).
+    and the wheels where ``W`` is (empty: dense). pack: realisations per lane
+    (:mod:`taichi_rail.packs`).
     """
 
     n_v: int
@@ -399,6 +416,7 @@ class KernelShape:
     prescribed: bool = False
     pattern_kc: tuple[tuple[int, ...], ...] = ()
     pattern_w: tuple[tuple[int, ...], ...] = ()
+    pack: int = 1
 
 
 _KERNELS: dict[KernelShape, Any] = {}
@@ -412,9 +430,8 @@ def _build(shape: KernelShape, hook: TrackHook):
 
     backend.ensure()
     nw, nt = shape.n_w, hook.n_t
-    nv = max(shape.n_v, 1)  # moving forces have no vehicle DOFs: one idle register
-    n = shape.n_v + nt
-    nv_state = shape.n_v
+    nv = shape.n_v  # 0 for moving forces
+    n = nv + nt
     wd = shape.wheel_dofs
     linear, rk4 = shape.linear, shape.integrator == "rk4"
     prescribed = shape.prescribed
@@ -424,56 +441,60 @@ def _build(shape: KernelShape, hook: TrackHook):
         pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
         pattern_w = tuple(tuple(range(nw)) for _ in range(nv))
     psi, phi = shape.psi, shape.phi
-    rail, track_accel, track_record, window, shift = hook.functions(ti)
+    L = shape.pack
+    pk = pack_functions(ti, L)
+    ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
+    row, set_row, splat, vsqrt, vcos = pk.row, pk.set_row, pk.splat, pk.vsqrt, pk.vcos
+    rail, track_accel, track_record, window, shift = hook.functions(ti, pk)
     wbay = hook.window_bay
     f64 = ti.f64
     nd1 = ti.types.ndarray(dtype=f64, ndim=1)
     nd2 = ti.types.ndarray(dtype=f64, ndim=2)
     nd3 = ti.types.ndarray(dtype=f64, ndim=3)
     ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+    pa2, pa3 = pk.pack_array(2), pk.pack_array(3)  # (R / L, n[, m]) of L-vectors
 
     @ti.func
-    def profile_at(prof: ti.template(), r, s):
-        # Catmull-Rom, identical to initial_state.catmull_rom
+    def profile_at(prof: ti.template(), p, s):
+        # Catmull-Rom, identical to initial_state.catmull_rom; the grid index is the pack's
         npts = prof.shape[1]
         i = ti.max(1, ti.min(ti.cast(ti.floor(s), ti.i32), npts - 3))
         f = s - ti.cast(i, f64)
-        p0, p1, p2, p3 = prof[r, i - 1], prof[r, i], prof[r, i + 1], prof[r, i + 2]
+        p0, p1, p2, p3 = ld(prof, p, i - 1), ld(prof, p, i), ld(prof, p, i + 1), ld(prof, p, i + 2)
         return p1 + 0.5 * f * ((p2 - p0) + f * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
                                                 + f * (3.0 * (p1 - p2) + p3 - p0)))
 
     @ti.func
-    def flat_depth(r, j: ti.template(), t, c, fp: ti.template(), fc: ti.template()):
-        # wheel flat radius reduction (defects.wheel_flat_depth): fc[j] = (L, d, 2 pi r)
-        x = c * t - fp[r, j]
+    def flat_depth(p, j: ti.template(), t, c, fp: ti.template(), fc: ti.template()):
+        # wheel flat radius reduction (defects.wheel_flat_depth): fc[j] = (L, d, 2 pi r);
+        # the phase differs across a pack, so a select, not a branch
+        x = c * t - ld(fp, p, j)
         sm = x - fc[j, 2] * ti.floor(x / fc[j, 2])
-        f = 0.0
-        if x >= 0.0 and sm < fc[j, 0]:
-            f = 0.5 * fc[j, 1] * (1.0 - ti.cos(2.0 * 3.141592653589793 * sm / fc[j, 0]))
-        return f
+        dip = 0.5 * fc[j, 1] * (1.0 - vcos(2.0 * 3.141592653589793 * sm / fc[j, 0]))
+        return ti.select((x >= 0.0) & (sm < fc[j, 0]), dip, 0.0)
 
     @ti.func
-    def contact(yv, u: ti.template(), t, prof: ti.template(), r, wx: ti.template(),
+    def contact(u: ti.template(), t, prof: ti.template(), p, wx: ti.template(),
                 ps: ti.template(), kh: ti.template(), ds: ti.template(), ta: ti.template(),
                 tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                 tix: ti.template(), trl: ti.template(), fp: ti.template(),
                 fc: ti.template(), x0, c, inv_dx, cH, xoff):
-        # vehicle DOFs from the register vector yv, track DOFs from the (R, n) array u
-        P = ti.Vector.zero(f64, nw)
+        # the contact forces (wheel, pack) for the state u (pack layout, every DOF)
+        P = ti.Matrix.zero(f64, nw, L)
         for j in ti.static(range(nw)):
             if ti.static(prescribed):
-                P[j] = ps[j]
+                set_row(P, j, splat(ps[j]))
             else:
                 X = x0 + c * t + wx[j]
-                d = (yv[wd[j]] - profile_at(prof, r, X * inv_dx)
-                     - rail(u, r, j, c * t + wx[j] - xoff, ta, tb, tc, td, tv, tix, trl))
+                d = (ld(u, p, wd[j]) - profile_at(prof, p, X * inv_dx)
+                     - rail(u, p, j, c * t + wx[j] - xoff, ta, tb, tc, td, tv, tix, trl))
                 if ti.static(flats[j]):
-                    d -= flat_depth(r, j, t, c, fp, fc)
+                    d = d - flat_depth(p, j, t, c, fp, fc)
                 if ti.static(linear):
-                    P[j] = ps[j] + kh[j] * (d - ds[j])
+                    set_row(P, j, ps[j] + kh[j] * (d - ds[j]))
                 else:
                     dd = ti.max(d, 0.0)
-                    P[j] = cH * dd * ti.sqrt(dd)
+                    set_row(P, j, cH * dd * vsqrt(dd))
         return P
 
     @ti.func
@@ -484,167 +505,164 @@ def _build(shape: KernelShape, hook: TrackHook):
         return xs
 
     @ti.func
-    def vehicle_accel(y, v, P, AK: ti.template(), AC: ti.template(), gv: ti.template(),
-                      W: ti.template()):
-        # only the nonzero entries are generated (their pattern is compile-time): a train's
-        # vehicles are uncoupled and a diagonal mass puts each contact force on its wheel
-        # alone, so a dense unrolling would grow as n_v² and compile for minutes; skipping
-        # a zero term changes no bit of the result
-        a = ti.Vector.zero(f64, nv)
-        if ti.static(nv_state > 0):
+    def vehicle_accel(u: ti.template(), ud: ti.template(), p, P, AK: ti.template(),
+                      AC: ti.template(), gv: ti.template(), W: ti.template(),
+                      out: ti.template()):
+        # the vehicle DOFs' accelerations into out[p, 0 ... n_v - 1]. Only the nonzero
+        # entries are generated (their pattern is compile-time): a train's vehicles are
+        # uncoupled and a diagonal mass puts each contact force on its wheel alone, so a
+        # dense unrolling would grow as n_v² and compile for minutes; skipping a zero term
+        # changes no bit of the result
+        if ti.static(nv > 0):
             for i in ti.static(range(nv)):
-                acc = gv[i]
+                acc = splat(gv[i])
                 for k in ti.static(pattern_kc[i]):
-                    acc -= AK[i, k] * y[k] + AC[i, k] * v[k]
+                    acc = acc - (AK[i, k] * ld(u, p, k) + AC[i, k] * ld(ud, p, k))
                 for j in ti.static(pattern_w[i]):
-                    acc -= W[i, j] * P[j]
-                a[i] = acc
-        return a
+                    acc = acc - W[i, j] * row(P, j)
+                put(out, p, i, acc)
 
     @ti.func
-    def track_stage(y: ti.template(), v: ti.template(), ys: ti.template(), vs: ti.template(),
-                    acc: ti.template(), sy: ti.template(), sv: ti.template(), r,
-                    weight: ti.template(), first: ti.template(), h):
-        # RK4 bookkeeping on the track columns: add this stage's (velocity, acceleration)
-        # with ``weight`` to the sums (start them on the first stage), then the next stage's
-        # state (y + h vs, v + h acc) into (ys, vs)
-        if ti.static(nt > 0):
-            for i in range(nv_state, n):
-                vi = vs[r, i]
-                if ti.static(first):
-                    vi = v[r, i]
-                    sy[r, i] = vi
-                    sv[r, i] = acc[r, i]
-                else:
-                    sy[r, i] += weight * vi
-                    sv[r, i] += weight * acc[r, i]
-                vs[r, i] = v[r, i] + h * acc[r, i]
-                ys[r, i] = y[r, i] + h * vi
+    def stage(y: ti.template(), v: ti.template(), ys: ti.template(), vs: ti.template(),
+              acc: ti.template(), sy: ti.template(), sv: ti.template(), p,
+              weight: ti.template(), first: ti.template(), h):
+        # RK4 bookkeeping on every DOF (a runtime loop: the vehicle's code is not unrolled
+        # per stage): add this stage's (velocity, acceleration) with ``weight`` to the sums
+        # (start them on the first stage), then the next stage's state (y + h vs, v + h acc)
+        # into (ys, vs)
+        for i in range(n):
+            vi = ld(vs, p, i)
+            ai = ld(acc, p, i)
+            if ti.static(first):
+                vi = ld(v, p, i)
+                put(sy, p, i, vi)
+                put(sv, p, i, ai)
+            else:
+                put(sy, p, i, ld(sy, p, i) + weight * vi)
+                put(sv, p, i, ld(sv, p, i) + weight * ai)
+            put(vs, p, i, ld(v, p, i) + h * ai)
+            put(ys, p, i, ld(y, p, i) + h * vi)
+
+    @ti.func
+    def record_wheels(P, y: ti.template(), stats: ti.template(), p, t_next, c, dt, level,
+                      ps: ti.template(), wx: ti.template(), xoff, ta: ti.template(),
+                      tb: ti.template(), tc: ti.template(), td: ti.template(),
+                      tv: ti.template(), tix: ti.template(), trl: ti.template()):
+        # the running reductions of every wheel, in place in ``stats`` (pack layout);
+        # selects, not branches (this block is unrolled for every wheel)
+        for j in ti.static(range(nw)):
+            Pj = row(P, j)
+            dP = Pj - ps[j]
+            put4(stats, p, j, COUNT, ld4(stats, p, j, COUNT) + 1.0)
+            put4(stats, p, j, SUM, ld4(stats, p, j, SUM) + dP)
+            put4(stats, p, j, SUMSQ, ld4(stats, p, j, SUMSQ) + dP * dP)
+            put4(stats, p, j, MAX, ti.max(ld4(stats, p, j, MAX), Pj))
+            put4(stats, p, j, MIN, ti.min(ld4(stats, p, j, MIN), Pj))
+            put4(stats, p, j, LOSS, ld4(stats, p, j, LOSS) + ti.select(Pj <= 0.0, dt, 0.0))
+            above = ti.select(dP > level, 1.0, 0.0)
+            was = ld4(stats, p, j, ABOVE)
+            put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
+                 + ti.select((above == 1.0) & (was == 0.0), 1.0, 0.0))
+            put4(stats, p, j, ABOVE, above)
+            put4(stats, p, j, RAIL_MAX,
+                 ti.max(ld4(stats, p, j, RAIL_MAX),
+                        rail(y, p, j, c * t_next + wx[j] - xoff, ta, tb, tc, td, tv, tix,
+                             trl)))
 
     @ti.kernel
-    def kernel(y: nd2, v: nd2, ap: nd2, force: nd2, prof: nd2, stats: nd3, hist: nd3,
-               ys: nd2, vs: nd2, acc: nd2, sy: nd2, sv: nd2,
+    def kernel(y: pa2, v: pa2, ap: pa2, force: pa2, prof: pa2, stats: pa3, hist: nd3,
+               ys: pa2, vs: pa2, acc: pa2, sy: pa2, sv: pa2,
                AK: nd2, AC: nd2, gv: nd1, W: nd2, ta: nd2, tb: nd2, tc: nd2, td: nd2,
-               tv: nd1, tix: ni2, trl: nd2, ts: nd2, fp: nd2, fc: nd2,
+               tv: nd1, tix: ni2, trl: pa2, ts: pa2, fp: pa2, fc: nd2,
                wx: nd1, ps: nd1, kh: nd1, ds: nd1,
                s0: ti.i32, nsteps: ti.i32, dt: f64, x0: f64, c: f64, inv_dx: f64, cH: f64,
                rec_from: ti.i32, rec_to: ti.i32, level: f64, every: ti.i32, n_keep: ti.i32):
-        for r in range(y.shape[0]):
-            yy = ti.Vector.zero(f64, nv)
-            vv = ti.Vector.zero(f64, nv)
-            aa = ti.Vector.zero(f64, nv)
-            for i in ti.static(range(nv_state)):
-                yy[i], vv[i], aa[i] = y[r, i], v[r, i], ap[r, i]
-            st = ti.Matrix.zero(f64, nw, N_STATS)
+        for p in range(y.shape[0]):
+            # every DOF of the pack lives in the pack-layout arrays (vector loads and
+            # stores, L1-resident); the contact forces in a register matrix (wheel, pack)
+            P = ti.Matrix.zero(f64, nw, L)
             for j in ti.static(range(nw)):
-                for q in ti.static(range(N_STATS)):
-                    st[j, q] = stats[r, j, q]
-            P = ti.Vector.zero(f64, nw)
-            for j in ti.static(range(nw)):
-                P[j] = force[r, j]
+                set_row(P, j, ld(force, p, j))
             for k in range(nsteps):
                 s = s0 + k
                 t = ti.cast(s, f64) * dt
                 t_next = ti.cast(s + 1, f64) * dt
                 kw = window(s, dt, c, td)
                 if kw != window(s - 1, dt, c, td) and s > 0:
-                    shift(y, v, ap, r, tc)
+                    shift(y, v, ap, p, tc)
                 xoff = ti.cast(kw, f64) * wbay
-                a1 = vehicle_accel(yy, vv, P, AK, AC, gv, W)
-                track_accel(y, v, r, P, positions(t, c, wx, xoff), ta, tb, tc, td, tv, tix, trl,
+                vehicle_accel(y, v, p, P, AK, AC, gv, W, acc)
+                track_accel(y, v, p, P, positions(t, c, wx, xoff), ta, tb, tc, td, tv, tix, trl,
                             acc)
                 if ti.static(rk4):
                     h = 0.5 * dt
-                    track_stage(y, v, ys, vs, acc, sy, sv, r, 1.0, True, h)
-                    y2 = yy + h * vv
-                    v2 = vv + h * a1
-                    P2 = contact(y2, ys, t + h, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
+                    stage(y, v, ys, vs, acc, sy, sv, p, 1.0, True, h)
+                    P2 = contact(ys, t + h, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
                                  trl, fp, fc, x0, c, inv_dx, cH, xoff)
-                    a2 = vehicle_accel(y2, v2, P2, AK, AC, gv, W)
-                    track_accel(ys, vs, r, P2, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
+                    vehicle_accel(ys, vs, p, P2, AK, AC, gv, W, acc)
+                    track_accel(ys, vs, p, P2, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
                                 tix, trl, acc)
-                    track_stage(y, v, ys, vs, acc, sy, sv, r, 2.0, False, h)
-                    y3 = yy + h * v2
-                    v3 = vv + h * a2
-                    P3 = contact(y3, ys, t + h, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
+                    stage(y, v, ys, vs, acc, sy, sv, p, 2.0, False, h)
+                    P3 = contact(ys, t + h, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
                                  trl, fp, fc, x0, c, inv_dx, cH, xoff)
-                    a3 = vehicle_accel(y3, v3, P3, AK, AC, gv, W)
-                    track_accel(ys, vs, r, P3, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
+                    vehicle_accel(ys, vs, p, P3, AK, AC, gv, W, acc)
+                    track_accel(ys, vs, p, P3, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
                                 tix, trl, acc)
-                    track_stage(y, v, ys, vs, acc, sy, sv, r, 2.0, False, dt)
-                    y4 = yy + dt * v3
-                    v4 = vv + dt * a3
-                    P4 = contact(y4, ys, t_next, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv,
-                                 tix, trl, fp, fc, x0, c, inv_dx, cH, xoff)
-                    a4 = vehicle_accel(y4, v4, P4, AK, AC, gv, W)
-                    track_accel(ys, vs, r, P4, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv,
+                    stage(y, v, ys, vs, acc, sy, sv, p, 2.0, False, dt)
+                    P4 = contact(ys, t_next, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
+                                 trl, fp, fc, x0, c, inv_dx, cH, xoff)
+                    vehicle_accel(ys, vs, p, P4, AK, AC, gv, W, acc)
+                    track_accel(ys, vs, p, P4, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv,
                                 tix, trl, acc)
-                    yy = yy + (dt / 6.0) * (vv + 2.0 * v2 + 2.0 * v3 + v4)
-                    vv = vv + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-                    if ti.static(nt > 0):
-                        for i in range(nv_state, n):
-                            y[r, i] = y[r, i] + (dt / 6.0) * (sy[r, i] + vs[r, i])
-                            v[r, i] = v[r, i] + (dt / 6.0) * (sv[r, i] + acc[r, i])
+                    for i in range(n):
+                        put(y, p, i, ld(y, p, i) + (dt / 6.0) * (ld(sy, p, i) + ld(vs, p, i)))
+                        put(v, p, i, ld(v, p, i) + (dt / 6.0) * (ld(sv, p, i) + ld(acc, p, i)))
                 else:
-                    if s == 0:
-                        aa = a1
-                    yy = yy + dt * vv + ((0.5 + psi) * dt * dt) * a1 - (psi * dt * dt) * aa
-                    vv = vv + ((1.0 + phi) * dt) * a1 - (phi * dt) * aa
-                    aa = a1
-                    if ti.static(nt > 0):
-                        for i in range(nv_state, n):
-                            ai = acc[r, i]
-                            if s == 0:
-                                ap[r, i] = ai
-                            y[r, i] = (y[r, i] + dt * v[r, i] + ((0.5 + psi) * dt * dt) * ai
-                                       - (psi * dt * dt) * ap[r, i])
-                            v[r, i] = v[r, i] + ((1.0 + phi) * dt) * ai - (phi * dt) * ap[r, i]
-                            ap[r, i] = ai
-                P = contact(yy, y, t_next, prof, r, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
+                    for i in range(n):
+                        ai = ld(acc, p, i)
+                        if s == 0:
+                            put(ap, p, i, ai)
+                        api = ld(ap, p, i)
+                        put(y, p, i, ld(y, p, i) + dt * ld(v, p, i)
+                            + ((0.5 + psi) * dt * dt) * ai - (psi * dt * dt) * api)
+                        put(v, p, i, ld(v, p, i) + ((1.0 + phi) * dt) * ai - (phi * dt) * api)
+                        put(ap, p, i, ai)
+                P = contact(y, t_next, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
                             trl, fp, fc, x0, c, inv_dx, cH, xoff)
                 if s + 1 >= rec_from and s + 1 < rec_to:
-                    for j in ti.static(range(nw)):
-                        dP = P[j] - ps[j]
-                        st[j, COUNT] += 1.0
-                        st[j, SUM] += dP
-                        st[j, SUMSQ] += dP * dP
-                        st[j, MAX] = ti.max(st[j, MAX], P[j])
-                        st[j, MIN] = ti.min(st[j, MIN], P[j])
-                        # selects, not branches (this block is unrolled for every wheel)
-                        st[j, LOSS] += ti.select(P[j] <= 0.0, dt, 0.0)
-                        above = ti.select(dP > level, 1.0, 0.0)
-                        st[j, UPCROSS] += ti.select((above == 1.0) & (st[j, ABOVE] == 0.0),
-                                                    1.0, 0.0)
-                        st[j, ABOVE] = above
-                        st[j, RAIL_MAX] = ti.max(st[j, RAIL_MAX],
-                                                 rail(y, r, j, c * t_next + wx[j] - xoff, ta,
-                                                      tb, tc, td, tv, tix, trl))
-                    track_record(y, v, r, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv, tix,
+                    record_wheels(P, y, stats, p, t_next, c, dt, level, ps, wx, xoff, ta, tb,
+                                  tc, td, tv, tix, trl)
+                    track_record(y, v, p, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv, tix,
                                  trl, ts)
-                if r < n_keep and (s + 1) % every == 0:
+                if p * L < n_keep and (s + 1) % every == 0:
                     kh_idx = (s + 1) // every - 1
                     if kh_idx < hist.shape[1]:
-                        for j in ti.static(range(nw)):
-                            hist[r, kh_idx, j] = P[j]
-            for i in ti.static(range(nv_state)):
-                y[r, i], v[r, i], ap[r, i] = yy[i], vv[i], aa[i]
+                        for l in ti.static(range(L)):
+                            if p * L + l < n_keep:
+                                for j in ti.static(range(nw)):
+                                    hist[p * L + l, kh_idx, j] = P[j, l]
             for j in ti.static(range(nw)):
-                force[r, j] = P[j]
-                for q in ti.static(range(N_STATS)):
-                    stats[r, j, q] = st[j, q]
+                put(force, p, j, row(P, j))
 
     return kernel
 
 
 def kernel_for(model: EnsembleModel, integrator: str | Integrator,
-               hook: TrackHook | None = None, flats: tuple[bool, ...] | None = None):
+               hook: TrackHook | None = None, flats: tuple[bool, ...] | None = None,
+               pack: int | None = None):
     """The (cached) compiled kernel and the hook for ``model`` (an
     :class:`~taichi_rail.initial_state.EnsembleModel` or a
     :class:`~taichi_rail.fixed_mesh.MeshEnsembleModel`) and ``integrator``; ``flats``: which
-    wheels carry a wheel flat."""
+    wheels carry a wheel flat; ``pack``: realisations per lane (``None``: the backend's,
+    :func:`taichi_rail.backend.pack_size`)."""
+    from . import backend
+
     integ = get_integrator(integrator)
     if hook is None:
         hook = MeshTrackHook(model) if hasattr(model, "mesh") else BandedTrackHook(model)
+    if pack is None:
+        pack = backend.pack_size()
+    pack = check_pack(pack)
     flats = tuple(bool(f) for f in flats) if flats is not None else (False,) * model.n_w
     shape = KernelShape(n_v=model.n_v, n_w=model.n_w,
                         wheel_dofs=tuple(int(i) for i in model.wheel_dofs), track=hook.key,
@@ -653,7 +671,7 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
                         flats=flats, prescribed=bool(getattr(model, "prescribed", False)),
                         pattern_kc=_pattern((np.asarray(model.A_K) != 0)
                                             | (np.asarray(model.A_C) != 0)),
-                        pattern_w=_pattern(np.asarray(model.W) != 0))
+                        pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack)
     if shape not in _KERNELS:
         _KERNELS[shape] = _build(shape, hook)
     return _KERNELS[shape], hook
@@ -670,17 +688,22 @@ def _f64(a: np.ndarray) -> np.ndarray:
 
 def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
             records: Records, profiles: ProfileGrid, *, steps: int, dt: float,
-            hook: TrackHook | None = None) -> None:
+            hook: TrackHook | None = None, pack: int | None = None) -> None:
     """Advance ``state`` by ``steps`` steps of ``dt`` [s] in place with the Taichi kernel.
 
     Same arguments and results as :func:`taichi_rail.reference.advance` (to round-off).
     Call it repeatedly (segments) to show progress: segmenting does not change the result.
     The arrays of ``state``, ``records`` and ``profiles`` must be C-contiguous float64
-    (they are when built by this package); they are updated in place.
+    (they are when built by this package); they are updated in place. ``pack``:
+    realisations per parallel lane (:mod:`taichi_rail.packs`; ``None``: the backend's
+    choice); it changes round-off only, never which realisation gets which result.
     """
     if steps <= 0:
         return
-    kernel, hook = kernel_for(model, integrator, hook, profiles.flat_wheels(model.n_w))
+    from . import backend
+
+    L = backend.pack_size() if pack is None else check_pack(pack)
+    kernel, hook = kernel_for(model, integrator, hook, profiles.flat_wheels(model.n_w), L)
     keep = records.history.shape[0] if records.history.shape[1] else 0
     hist = records.history if keep else np.zeros((1, 1, model.n_w))  # kernel needs an array
     for name, arr in (("state.y", state.y), ("state.v", state.v), ("state.a_prev", state.a_prev),
@@ -693,10 +716,6 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         raise ValueError(f"state, profiles and records must have the same realisations: "
                          f"{R}, {profiles.values.shape[0]}, {records.stats.shape[0]}")
     profiles.check_covers(model, (state.step + steps) * dt)
-    # RK4 stage buffers of the track columns (stage displacement, velocity, acceleration and
-    # the two weighted sums), (R, n) each; one column when there is no track
-    width = model.n if model.n_t else 1
-    ys, vs, acc, sy, sv = (np.zeros((R, width)) for _ in range(5))
     ta, tb, tc, td, tv, tix, trl = hook.params(model, R)
     if getattr(state, "support", None) is not None:
         trl = _f64(state.support)
@@ -707,12 +726,27 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     fp, fc = profiles.flat_arrays(R, model.n_w)
     if model.n_v:
         AK, AC, gv, W = (_f64(model.A_K), _f64(model.A_C), _f64(model.g_v), _f64(model.W))
-    else:  # moving forces: one idle register DOF (kernels need non-empty arrays)
+    else:  # moving forces: no vehicle DOFs (the kernel needs non-empty arrays)
         AK, AC, gv, W = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros((1, model.n_w))
-    kernel(state.y, state.v, state.a_prev, state.force, profiles.values, records.stats, hist,
-           ys, vs, acc, sy, sv, AK, AC, gv, W, ta, tb, tc, td, tv, tix, trl, ts, fp, fc,
+    # per-realisation arrays in the pack layout (R / L, ..., L); the state and the records
+    # are copied back after the call
+    packed = {name: to_packs(arr, L) for name, arr in (
+        ("y", state.y), ("v", state.v), ("ap", state.a_prev), ("force", state.force),
+        ("stats", records.stats), ("ts", ts))}
+    prof, trl_p, fp_p = to_packs(profiles.values, L), to_packs(trl, L), to_packs(fp, L)
+    # RK4 stage buffers (stage displacement, velocity, acceleration and the two weighted
+    # sums) of every DOF
+    width = max(model.n, 1)
+    ys, vs, acc, sy, sv = (aligned_zeros((padded(R, L) // L, width, L)) for _ in range(5))
+    kernel(packed["y"], packed["v"], packed["ap"], packed["force"], prof, packed["stats"],
+           hist, ys, vs, acc, sy, sv, AK, AC, gv, W, ta, tb, tc, td, tv, tix, trl_p,
+           packed["ts"], fp_p, fc,
            _f64(model.wheel_x), _f64(model.static_loads), _f64(model.k_H), _f64(model.delta_s),
            int(state.step), int(steps), float(dt), float(profiles.x0), float(model.speed),
            float(1.0 / profiles.dx), float(model.c_H), int(records.record_from),
            int(records.record_to), float(records.level), int(records.every), int(keep))
+    for name, arr in (("y", state.y), ("v", state.v), ("ap", state.a_prev),
+                      ("force", state.force), ("stats", records.stats), ("ts", ts)):
+        arr[...] = from_packs(packed[name], R)
     state.step += steps
+

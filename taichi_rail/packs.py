@@ -1,0 +1,151 @@
+"""Packs of realisations: SIMD across realisations on the CPU (issue 8).
+
+The ensemble kernel advances a *pack* of ``L`` realisations per parallel lane: every
+per-realisation value is an ``L``-vector and every operation is element-wise over the pack,
+so LLVM emits packed (AVX-512: 8 doubles per register) arithmetic for what was one scalar
+per lane. Inside the kernel a per-realisation array of shape ``(R, ...)`` is laid out
+``(R / L, ..., L)``, realisation-fastest inside a pack (:func:`to_packs`); all realisations
+share the time, hence every wheel position, element and profile grid index, so a gather of a
+pack is ``L`` contiguous loads.
+
+``L`` is compile-time (:class:`~taichi_rail.kernels.KernelShape`). ``L = 1`` is the plain
+one-realisation-per-lane kernel, the layout of the CUDA backend (lanes are threads there).
+Each realisation's arithmetic is the same whatever its place in a pack and whatever the
+number of realisations, so results do not depend on the chunk size (the last pack is padded
+with copies of the last realisation, whose results are dropped).
+
+Taichi notes (1.7.4, ``real_matrix_scalarize=False``, which :mod:`taichi_rail.backend` sets
+on the CPU so that the packs stay LLVM vectors): unary operations on a float vector (``-a``,
+``ti.abs``, ``ti.sqrt``, ``ti.cos``) abort the compiler there (an LLVM assertion, the
+process dies), and so does ``a -= b`` (Taichi lowers it to an add of ``-b``). The kernel
+code therefore writes ``a = a - b`` and ``0.0 - a``, and applies :func:`pack_functions`'
+``vsqrt`` / ``vcos`` element by element (LLVM re-vectorises them); binary operations,
+``+=``, comparisons, ``&``, ``ti.max``/``ti.min``, ``ti.floor`` and ``ti.select`` on vectors
+compile.
+"""
+
+# No `from __future__ import annotations`: Taichi reads the annotations at run time.
+
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+CPU_PACK = 4
+"""Realisations per lane on the CPU. Measured (``benchmarks/README.md``, "Packs"): 4 gives
+most of the gain of 8 at a fraction of its compile time."""
+
+
+ALIGN = 64
+"""Byte alignment of every pack-layout array (Taichi loads an ``L``-vector with an aligned
+vector load: an array aligned to less than ``8 L`` bytes segfaults)."""
+
+PACKS = (1, 2, 4, 8, 16)
+"""Allowed pack sizes: powers of two, so that every ``L``-vector of an aligned array is
+aligned."""
+
+
+def check_pack(L: object) -> int:
+    """``L`` if it is an allowed pack size, else a ``ValueError`` naming the allowed ones."""
+    if isinstance(L, bool) or not isinstance(L, (int, np.integer)) or L not in PACKS:
+        raise ValueError(f"pack = {L!r} is not allowed: expected one of {list(PACKS)}")
+    return int(L)
+
+
+def padded(R: int, L: int) -> int:
+    """``R`` rounded up to a multiple of ``L``."""
+    return -(-R // L) * L
+
+
+def aligned_zeros(shape: tuple[int, ...]) -> np.ndarray:
+    """A C-contiguous float64 array of zeros whose data start on an :data:`ALIGN` boundary."""
+    n = int(np.prod(shape))
+    buf = np.zeros(n + ALIGN // 8)
+    off = (-buf.ctypes.data % ALIGN) // 8
+    return buf[off:off + n].reshape(shape)
+
+
+def to_packs(a: np.ndarray, L: int) -> np.ndarray:
+    """``(R, ...)`` -> ``(ceil(R / L), ..., L)`` float64 C-contiguous aligned copy,
+    realisation ``p L + l`` at ``[p, ..., l]``; the last pack is filled with copies of
+    realisation ``R - 1``."""
+    a = np.asarray(a, dtype=np.float64)
+    R = a.shape[0]
+    pad = padded(R, L) - R
+    if pad:
+        a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
+    b = np.moveaxis(a.reshape((a.shape[0] // L, L) + a.shape[1:]), 1, -1)
+    out = aligned_zeros(b.shape)
+    out[...] = b
+    return out
+
+
+def from_packs(b: np.ndarray, R: int | None = None) -> np.ndarray:
+    """Inverse of :func:`to_packs`: the first ``R`` realisations (``None``: all),
+    ``(R, ...)`` C-contiguous."""
+    a = np.moveaxis(b, -1, 1)
+    return np.ascontiguousarray(a.reshape((-1,) + a.shape[2:])[:R])
+
+
+def pack_functions(ti: Any, L: int) -> SimpleNamespace:
+    """The Taichi types and functions the kernel and the track hooks use on packs of ``L``.
+
+    ``pack_array(ndim)`` the kernel argument type of a pack-layout array (an ndarray of
+    ``L``-vectors: numpy ``(R / L, ..., L)``, aligned, see :func:`to_packs`); ``ld(u, p, i)``
+    the ``L``-vector ``u[p, i]``; ``put(u, p, i, x)``, ``add(u, p, i, x)`` store / add ``x``
+    there (plain, not atomic: a lane owns its pack); ``ld4``/``put4`` the same at
+    ``u[p, j, q]``; ``row(M, i)`` row ``i`` of a register matrix ``M`` (rows: DOFs or wheels,
+    columns: the pack) and ``set_row(M, i, x)``; ``splat(x)`` a scalar on every realisation;
+    ``vsqrt``/``vcos`` element-wise.
+    """
+    f64 = ti.f64
+    lanes = tuple(range(L))
+    vec = ti.types.vector(L, f64)
+
+    def pack_array(ndim: int) -> Any:
+        return ti.types.ndarray(dtype=vec, ndim=ndim)
+
+    @ti.func
+    def ld(u: ti.template(), p, i):
+        return u[p, i]
+
+    @ti.func
+    def put(u: ti.template(), p, i, x):
+        u[p, i] = x
+
+    @ti.func
+    def add(u: ti.template(), p, i, x):
+        u[p, i] = u[p, i] + x
+
+    @ti.func
+    def ld4(u: ti.template(), p, j, q):
+        return u[p, j, q]
+
+    @ti.func
+    def put4(u: ti.template(), p, j, q, x):
+        u[p, j, q] = x
+
+    @ti.func
+    def row(M, i: ti.template()):
+        return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
+
+    @ti.func
+    def set_row(M: ti.template(), i: ti.template(), x):
+        for l in ti.static(lanes):
+            M[i, l] = x[l]
+
+    @ti.func
+    def splat(x):
+        return ti.Vector.zero(f64, L) + x
+
+    @ti.func
+    def vsqrt(x):
+        return ti.Vector([ti.sqrt(x[l]) for l in ti.static(lanes)], dt=f64)
+
+    @ti.func
+    def vcos(x):
+        return ti.Vector([ti.cos(x[l]) for l in ti.static(lanes)], dt=f64)
+
+    return SimpleNamespace(L=L, pack_array=pack_array, ld=ld, put=put, add=add, ld4=ld4,
+                           put4=put4, row=row, set_row=set_row, splat=splat, vsqrt=vsqrt,
+                           vcos=vcos)
