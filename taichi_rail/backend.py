@@ -76,6 +76,9 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
 
 
 CACHE_TAG = "ticache-2"
+
+CPU_BLOCK = 4
+"""Iterations (packs of realisations) per task of the kernel's parallel loop on the CPU."""
 """Offline-cache directory name of this package's kernel settings (change it with them)."""
 
 
@@ -105,6 +108,11 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     # the 10-line case)
     kwargs["cache_loop_invariant_global_vars"] = False
     if target == ti.cpu:
+        # 4 packs per task of the parallel loop. Taichi's CPU default is 32 iterations per
+        # task, so 16 packs (64 realisations) ran on one core; measured (2 threads, L = 4):
+        # block 1 / 2 / 4 / 32: wagon (1024 packs) 2.2 / 2.9 / 3.6 / 3.5e7, fe-discrete
+        # (16 packs) - / - / 2.18 / 1.19e5 realisation-steps/s (benchmarks/README.md)
+        kwargs["default_cpu_block_dim"] = CPU_BLOCK
         # keep Taichi matrices as LLVM vectors on the CPU: the kernel's packs of
         # realisations (taichi_rail.packs) then compile to packed SIMD arithmetic; with the
         # default (scalarised) most of it stays scalar (benchmarks/README.md, "Packs")

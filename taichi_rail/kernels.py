@@ -730,13 +730,14 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         AK, AC, gv, W = np.zeros((1, 1)), np.zeros((1, 1)), np.zeros(1), np.zeros((1, model.n_w))
     # per-realisation arrays in the pack layout (R / L, ..., L); the state and the records
     # are copied back after the call
-    packed = {name: to_packs(arr, L) for name, arr in (
-        ("y", state.y), ("v", state.v), ("ap", state.a_prev), ("force", state.force),
-        ("stats", records.stats), ("ts", ts))}
+    # (the arrays the kernel writes fill whole cache lines per pack: no false sharing)
+    written = (("y", state.y), ("v", state.v), ("ap", state.a_prev), ("force", state.force),
+               ("stats", records.stats), ("ts", ts))
+    packed = {name: to_packs(arr, L, own_lines=True) for name, arr in written}
     prof, trl_p, fp_p = to_packs(profiles.values, L), to_packs(trl, L), to_packs(fp, L)
     # RK4 stage buffers (stage displacement, velocity, acceleration and the two weighted
-    # sums) of every DOF
-    width = max(model.n, 1)
+    # sums) of every DOF, as wide as the packed state
+    width = packed["y"].shape[1]
     ys, vs, acc, sy, sv = (aligned_zeros((padded(R, L) // L, width, L)) for _ in range(5))
     kernel(packed["y"], packed["v"], packed["ap"], packed["force"], prof, packed["stats"],
            hist, ys, vs, acc, sy, sv, AK, AC, gv, W, ta, tb, tc, td, tv, tix, trl_p,
@@ -745,8 +746,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
            int(state.step), int(steps), float(dt), float(profiles.x0), float(model.speed),
            float(1.0 / profiles.dx), float(model.c_H), int(records.record_from),
            int(records.record_to), float(records.level), int(records.every), int(keep))
-    for name, arr in (("y", state.y), ("v", state.v), ("ap", state.a_prev),
-                      ("force", state.force), ("stats", records.stats), ("ts", ts)):
-        arr[...] = from_packs(packed[name], R)
+    for name, arr in written:
+        arr[...] = from_packs(packed[name], R, arr.shape[1:])
     state.step += steps
 

@@ -65,26 +65,47 @@ def aligned_zeros(shape: tuple[int, ...]) -> np.ndarray:
     return buf[off:off + n].reshape(shape)
 
 
-def to_packs(a: np.ndarray, L: int) -> np.ndarray:
+def to_packs(a: np.ndarray, L: int, *, own_lines: bool = False) -> np.ndarray:
     """``(R, ...)`` -> ``(ceil(R / L), ..., L)`` float64 C-contiguous aligned copy,
     realisation ``p L + l`` at ``[p, ..., l]``; the last pack is filled with copies of
-    realisation ``R - 1``."""
+    realisation ``R - 1``.
+
+    ``own_lines``: pad axis 1 with zeros so that every pack fills whole cache lines of
+    :data:`ALIGN` bytes: for arrays the kernel writes, so that two threads never write into
+    one cache line (false sharing: the flat wagon's 6-DOF state at one realisation per
+    task ran 5x slower without it). :func:`from_packs` with ``shape`` drops the padding.
+    """
     a = np.asarray(a, dtype=np.float64)
     R = a.shape[0]
     pad = padded(R, L) - R
     if pad:
         a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
+    if own_lines and a.ndim > 1:
+        per_line = ALIGN // 8
+        rest = int(np.prod(a.shape[2:]))
+        cols = a.shape[1]
+        while (cols * rest * L) % per_line:
+            cols += 1
+        if cols > a.shape[1]:
+            widths = [(0, 0)] * a.ndim
+            widths[1] = (0, cols - a.shape[1])
+            a = np.pad(a, widths)
     b = np.moveaxis(a.reshape((a.shape[0] // L, L) + a.shape[1:]), 1, -1)
     out = aligned_zeros(b.shape)
     out[...] = b
     return out
 
 
-def from_packs(b: np.ndarray, R: int | None = None) -> np.ndarray:
+def from_packs(b: np.ndarray, R: int | None = None,
+               shape: tuple[int, ...] | None = None) -> np.ndarray:
     """Inverse of :func:`to_packs`: the first ``R`` realisations (``None``: all),
-    ``(R, ...)`` C-contiguous."""
+    ``(R, ...)`` C-contiguous; ``shape``: the trailing shape to keep (drops the padding of
+    ``own_lines``)."""
     a = np.moveaxis(b, -1, 1)
-    return np.ascontiguousarray(a.reshape((-1,) + a.shape[2:])[:R])
+    a = a.reshape((-1,) + a.shape[2:])[:R]
+    if shape is not None:
+        a = a[(slice(None),) + tuple(slice(0, k) for k in shape)]
+    return np.ascontiguousarray(a)
 
 
 def pack_functions(ti: Any, L: int) -> SimpleNamespace:
