@@ -243,7 +243,7 @@ class MeshTrackHook(TrackHook):
         windowed, wd_dofs, wrow = self.window_bay > 0, self.window_dofs, 8 + self.n_probe
         damped = self.damped
         f64 = ti.f64
-        ld, put, add, row, splat = pk.ld, pk.put, pk.add, pk.row, pk.splat
+        ld, put, add, splat = pk.ld, pk.put, pk.add, pk.splat
 
         @ti.func
         def locate(x, td: ti.template()):
@@ -314,11 +314,12 @@ class MeshTrackHook(TrackHook):
                     rd, zd, fp, fb = support(u, ud, r, s, td, tix, trl)
                     add(out, r, rd, 0.0 - fp)
                     add(out, r, zd, fp - fb)
-            for j in ti.static(range(nw)):
+            for j in range(nw):  # a runtime loop: the per-wheel code is not unrolled
                 e, xi, on = locate(xs[j], td)
+                Pj = pk.row_at(P, j)
                 for k in ti.static(range(4)):
                     d, wk = weight(k, e, xi, on, td, tix)
-                    add(out, r, nv + d, wk * row(P, j))
+                    add(out, r, nv + d, wk * Pj)
             # M a = f by the banded Cholesky factor: forward (L z = f), then back (L^T a = z)
             for i in range(nt):
                 acc = ld(out, r, nv + i)
@@ -348,7 +349,7 @@ class MeshTrackHook(TrackHook):
                 put(ts, r, 0, pad_max)
                 put(ts, r, 1, ballast_max)
             moment_max = ld(ts, r, 2)
-            for j in ti.static(range(nw)):
+            for j in range(nw):
                 e, xi, on = locate(xs[j], td)
                 mom = splat(0.0)
                 for k in ti.static(range(4)):

@@ -116,7 +116,8 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
     the ``L``-vector ``u[p, i]``; ``put(u, p, i, x)``, ``add(u, p, i, x)`` store / add ``x``
     there (plain, not atomic: a lane owns its pack); ``ld4``/``put4`` the same at
     ``u[p, j, q]``; ``row(M, i)`` row ``i`` of a register matrix ``M`` (rows: DOFs or wheels,
-    columns: the pack) and ``set_row(M, i, x)``; ``splat(x)`` a scalar on every realisation;
+    columns: the pack; ``i`` compile-time), ``row_at(M, i)`` the same for a run-time ``i``
+    and ``set_row(M, i, x)``; ``splat(x)`` a scalar on every realisation;
     ``vsqrt``/``vcos`` element-wise.
     """
     f64 = ti.f64
@@ -151,6 +152,10 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
         return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
 
     @ti.func
+    def row_at(M, i):
+        return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
+
+    @ti.func
     def set_row(M: ti.template(), i: ti.template(), x):
         for l in ti.static(lanes):
             M[i, l] = x[l]
@@ -168,5 +173,5 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
         return ti.Vector([ti.cos(x[l]) for l in ti.static(lanes)], dt=f64)
 
     return SimpleNamespace(L=L, pack_array=pack_array, ld=ld, put=put, add=add, ld4=ld4,
-                           put4=put4, row=row, set_row=set_row, splat=splat, vsqrt=vsqrt,
-                           vcos=vcos)
+                           put4=put4, row=row, row_at=row_at, set_row=set_row, splat=splat,
+                           vsqrt=vsqrt, vcos=vcos)
