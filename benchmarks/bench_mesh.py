@@ -231,7 +231,7 @@ def run(problem: str, *, realisations: int = 256, steps: int = 2000,
            "flops_per_step": flops,
            "flop_bound_fraction": ours * flops / bound["peak_vector_flops"],
            "scalar_bound_fraction": ours * flops / bound["peak_scalar_flops"],
-           "machine": bound, "pack": backend.pack_size()}
+           "machine": bound, "pack": backend.pack_size(model.n_w)}
     for name in peers:
         out.update(_time_peer(name, model, dt, fresh, sub, full, s_ref.force, static,
                               check_steps, steps, repeats, ours, threads))

@@ -50,7 +50,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from taichi_rail.packs import CPU_PACK
+from taichi_rail.packs import cpu_pack
 
 DEFAULT_PEERS = ("numpy", "numba", "jax", "solve_ivp")
 COMPILED = ("taichi", "numba", "jax")
@@ -179,7 +179,7 @@ def run_bench(*, realisations: int = 4096, steps: int = 4000, threads: int | Non
     result: dict[str, Any] = {
         "case": pb.CASE, "realisations": realisations, "threads": bound["cores"],
         "dt": dt, "flops_per_step": flops, "machine": bound, "engines": {},
-        "taichi_pack": CPU_PACK}  # realisations per lane of our kernel (CPU backend)
+        "taichi_pack": cpu_pack(model.n_w)}  # realisations per lane of ours (CPU backend)
     with tempfile.TemporaryDirectory(prefix="taichi-rail-bench-") as tmp:
         tmpd = Path(tmp)
         problem.save(tmpd / "problem.npz")

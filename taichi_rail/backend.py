@@ -131,13 +131,14 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     return BackendSettings(arch=arch, threads=threads, resolved=resolved)
 
 
-def pack_size() -> int:
-    """Realisations per parallel lane of the ensemble kernel on the backend in force
-    (initialising it with the defaults if needed): :data:`taichi_rail.packs.CPU_PACK` on the
-    CPU, 1 on CUDA (there the lanes are threads; a pack per thread would not coalesce)."""
-    from .packs import CPU_PACK
+def pack_size(n_w: int) -> int:
+    """Realisations per parallel lane of the ensemble kernel for a vehicle of ``n_w`` wheels
+    on the backend in force (initialising it with the defaults if needed):
+    :func:`taichi_rail.packs.cpu_pack` on the CPU, 1 on CUDA (there the lanes are threads; a
+    pack per thread would not coalesce)."""
+    from .packs import cpu_pack
 
-    return 1 if ensure().resolved == "cuda" else CPU_PACK
+    return 1 if ensure().resolved == "cuda" else cpu_pack(n_w)
 
 
 def ensure() -> BackendSettings:

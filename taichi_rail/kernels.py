@@ -662,7 +662,7 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
     if hook is None:
         hook = MeshTrackHook(model) if hasattr(model, "mesh") else BandedTrackHook(model)
     if pack is None:
-        pack = backend.pack_size()
+        pack = backend.pack_size(model.n_w)
     pack = check_pack(pack)
     flats = tuple(bool(f) for f in flats) if flats is not None else (False,) * model.n_w
     shape = KernelShape(n_v=model.n_v, n_w=model.n_w,
@@ -703,7 +703,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         return
     from . import backend
 
-    L = backend.pack_size() if pack is None else check_pack(pack)
+    L = backend.pack_size(model.n_w) if pack is None else check_pack(pack)
     kernel, hook = kernel_for(model, integrator, hook, profiles.flat_wheels(model.n_w), L)
     keep = records.history.shape[0] if records.history.shape[1] else 0
     hist = records.history if keep else np.zeros((1, 1, model.n_w))  # kernel needs an array

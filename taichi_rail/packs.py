@@ -32,8 +32,21 @@ from typing import Any
 import numpy as np
 
 CPU_PACK = 4
-"""Realisations per lane on the CPU. Measured (``benchmarks/README.md``, "Packs"): 4 gives
-most of the gain of 8 at a fraction of its compile time."""
+"""Realisations per lane on the CPU for a vehicle of more than :data:`FEW_WHEELS` wheels."""
+
+CPU_PACK_FEW_WHEELS = 8
+"""... and for at most :data:`FEW_WHEELS` wheels."""
+
+FEW_WHEELS = 2
+"""The kernel's compile time grows with wheels x ``L`` (the per-wheel contact code is
+unrolled): measured cold (``benchmarks/README.md``, "Packs"), L = 4 / 8: flat wagon (2
+wheels) 1.5 / 3.3 s, bogie-ch6 on fe-discrete (2) 5.1 / 9.1 s, class-181 on the bridge (4)
+15-17 / 30 s; L = 8 runs 1.5-1.7x faster than L = 4 on each."""
+
+
+def cpu_pack(n_w: int) -> int:
+    """Realisations per lane on the CPU for a vehicle of ``n_w`` wheels."""
+    return CPU_PACK_FEW_WHEELS if n_w <= FEW_WHEELS else CPU_PACK
 
 
 ALIGN = 64

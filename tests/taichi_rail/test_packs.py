@@ -48,7 +48,8 @@ def test_pack_sizes_are_powers_of_two(bad):
 
 
 def test_default_pack_on_the_cpu():
-    assert backend.pack_size() == packs.CPU_PACK
+    assert backend.pack_size(2) == packs.CPU_PACK_FEW_WHEELS == 8
+    assert backend.pack_size(4) == packs.CPU_PACK == 4
 
 
 def test_backend_avoids_the_loop_invariant_load_bug():
@@ -57,7 +58,7 @@ def test_backend_avoids_the_loop_invariant_load_bug():
     constant index, and returns zeros here; :mod:`taichi_rail.backend` switches it off."""
     import taichi as ti
 
-    L = packs.CPU_PACK
+    L = 4
     pk = packs.pack_functions(ti, L)
 
     @ti.kernel
@@ -135,8 +136,8 @@ def test_a_realisation_does_not_depend_on_its_lane_wagon():
     model, dt, prof, st0, steps = _wagon_with_flats()
     order = np.arange(5)
     perm = np.array([4, 0, 3, 1, 2])
-    base = _run(model, dt, prof, st0, steps, packs.CPU_PACK, order)
-    moved = _run(model, dt, prof, st0, steps, packs.CPU_PACK, perm)
+    base = _run(model, dt, prof, st0, steps, None, order)
+    moved = _run(model, dt, prof, st0, steps, None, perm)
     for a, b in zip(moved[:5], base[:5], strict=True):
         np.testing.assert_array_equal(a, b[perm])
 
@@ -158,8 +159,8 @@ def test_a_realisation_does_not_depend_on_its_lane_fe_lift_off_hung_sleepers():
     st0 = EnsembleState(y, np.zeros_like(y), np.zeros_like(y), P, support=support)
     prof = ProfileGrid(np.zeros((R, 200)), 0.05, 4.0)
     perm = np.array([2, 4, 0, 1, 3])
-    base = _run(model, dt, prof, st0, 200, packs.CPU_PACK, np.arange(R))
-    moved = _run(model, dt, prof, st0, 200, packs.CPU_PACK, perm)
+    base = _run(model, dt, prof, st0, 200, None, np.arange(R))
+    moved = _run(model, dt, prof, st0, 200, None, perm)
     assert np.all(np.diff(base[4][:, 2]) != 0.0)  # the hung sleepers changed the rail moment
     for a, b in zip(moved, base, strict=True):
         np.testing.assert_array_equal(a, b[perm])
