@@ -69,7 +69,7 @@ class TrackHook:
       written on packs with the helpers ``pk`` of :func:`taichi_rail.packs.pack_functions`
       (``pk.ld(u, r, i)`` is the ``L``-vector of DOF ``i`` of pack ``r``):
       ``rail(u, r, j, xj, ta, tb, tc, td, tv, tix, trl)`` the rail displacements [m]
-      (``L``-vector) under wheel ``j`` (a compile-time int) of pack ``r`` from the array
+      (``L``-vector) under wheel ``j`` (a run-time int) of pack ``r`` from the array
       ``u``, with ``xj`` [m] the distance of the wheel from the leading wheel's start
       position (shared by the pack); ``accel(u, ud, r, P, xs, ta, ..., trl, out)`` writes
       the track DOFs' accelerations [m/s²] into ``out[r, n_v + i, :]`` for displacements
@@ -91,6 +91,9 @@ class TrackHook:
     n_t: int
     n_ts: int = 1
     window_bay: float = 0.0
+    unroll_contact: bool = False
+    """Whether the kernel may unroll its wheel loop for a vehicle of few wheels (worth it
+    where ``rail`` is cheap; :data:`UNROLL_WHEELS`)."""
     key: tuple
 
     def params(self, model: Any, R: int) -> tuple[np.ndarray, ...]:  # pragma: no cover
@@ -113,10 +116,14 @@ class BandedTrackHook(TrackHook):
     gyroscopic damping) with a wheel between two nodes on two weights. The band loop runs
     over ``2 b + 1`` unrolled offsets; at the two ends the neighbour index is clamped and its
     coefficient is zero in the banded storage (:func:`~taichi_rail.initial_state.to_band`).
-    The contact DOF indices are compile-time, their weights are data. Arrays: ``ta`` = the
-    banded ``M^-1 K``, ``tb`` = ``M^-1 C``, ``tc`` = contact weights, ``td`` = contact
-    loads, ``tv`` = gravity; no track statistics (the rail displacement is per wheel).
+    The contact DOF indices are compile-time where the loads are spread and data (``tix``)
+    where the rail is read (the wheel loop may run at run time); the weights are data.
+    Arrays: ``ta`` = the banded ``M^-1 K``, ``tb`` = ``M^-1 C``, ``tc`` = contact weights,
+    ``td`` = contact loads, ``tv`` = gravity, ``tix`` = contact DOFs (n_w, 2); no track
+    statistics (the rail displacement is per wheel).
     """
+
+    unroll_contact = True  # the rail under a wheel is two loads
 
     def __init__(self, model: EnsembleModel) -> None:
         self.n_v, self.n_t, self.band = model.n_v, model.n_t, model.band
@@ -131,7 +138,8 @@ class BandedTrackHook(TrackHook):
             return (z, z, np.zeros((model.n_w, 2)), np.zeros((model.n_w, 2)), np.zeros(1),
                     dummy_i, dummy_r)
         return (_f64(model.track_K), _f64(model.track_C), _f64(model.contact_weight),
-                _f64(model.contact_load), _f64(model.track_g), dummy_i, dummy_r)
+                _f64(model.contact_load), _f64(model.track_g), _i32(model.contact_index),
+                dummy_r)
 
     def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
         nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
@@ -139,12 +147,13 @@ class BandedTrackHook(TrackHook):
         ld, put, add, row, splat = pk.ld, pk.put, pk.add, pk.row, pk.splat
 
         @ti.func
-        def rail(u: ti.template(), r, j: ti.template(), xj, ta: ti.template(),
+        def rail(u: ti.template(), r, j, xj, ta: ti.template(),
                  tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                  tix: ti.template(), trl: ti.template()):
             w = splat(0.0)
-            if ti.static(contact[j][0] >= 0):
-                w = tc[j, 0] * ld(u, r, contact[j][0]) + tc[j, 1] * ld(u, r, contact[j][1])
+            if ti.static(nt > 0):  # tix: the contact DOFs (n_w, 2), tc their weights
+                w = (tc[j, 0] * ld(u, r, ti.max(tix[j, 0], 0))
+                     + tc[j, 1] * ld(u, r, ti.max(tix[j, 1], 0)))
             return w
 
         @ti.func
@@ -269,7 +278,7 @@ class MeshTrackHook(TrackHook):
             return td[k, 0] + xi * (td[k, 1] + xi * (td[k, 2] + xi * td[k, 3]))
 
         @ti.func
-        def rail(u: ti.template(), r, j: ti.template(), xj, ta: ti.template(),
+        def rail(u: ti.template(), r, j, xj, ta: ti.template(),
                  tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                  tix: ti.template(), trl: ti.template()):
             w = splat(0.0)
@@ -422,6 +431,13 @@ class KernelShape:
 
 _KERNELS: dict[KernelShape, Any] = {}
 
+UNROLL_WHEELS = 2
+"""Up to this many wheels, on a hook with ``unroll_contact``, the kernel unrolls its loop
+over the wheels in the contact law (the flat wagon at L = 8: 5.3e7 unrolled vs 4.9e7
+realisation-steps/s); otherwise a run-time loop keeps the compile time down (class-181 on
+the bridge at L = 4: 9.3 s cold vs 15 s unrolled; bogie-ch6 on fe-discrete at L = 8: 7.2 s
+vs 10.0 s, the same speed)."""
+
 
 def _build(shape: KernelShape, hook: TrackHook):
     """Compile (lazily, on first call) the kernel for ``shape``."""
@@ -433,10 +449,10 @@ def _build(shape: KernelShape, hook: TrackHook):
     nw, nt = shape.n_w, hook.n_t
     nv = shape.n_v  # 0 for moving forces
     n = nv + nt
-    wd = shape.wheel_dofs
     linear, rk4 = shape.linear, shape.integrator == "rk4"
     prescribed = shape.prescribed
-    flats = shape.flats or (False,) * nw
+    any_flat = any(shape.flats)
+    unroll = hook.unroll_contact and nw <= UNROLL_WHEELS
     pattern_kc, pattern_w = shape.pattern_kc, shape.pattern_w
     if not pattern_kc:  # no pattern given: dense
         pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
@@ -445,13 +461,15 @@ def _build(shape: KernelShape, hook: TrackHook):
     L = shape.pack
     pk = pack_functions(ti, L)
     ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
-    row, set_row, splat, vsqrt, vcos = pk.row, pk.set_row, pk.splat, pk.vsqrt, pk.vcos
+    row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
+    splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
     rail, track_accel, track_record, window, shift = hook.functions(ti, pk)
     wbay = hook.window_bay
     f64 = ti.f64
     nd1 = ti.types.ndarray(dtype=f64, ndim=1)
     nd2 = ti.types.ndarray(dtype=f64, ndim=2)
     nd3 = ti.types.ndarray(dtype=f64, ndim=3)
+    ni1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
     ni2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
     pa2, pa3 = pk.pack_array(2), pk.pack_array(3)  # (R / L, n[, m]) of L-vectors
 
@@ -466,7 +484,7 @@ def _build(shape: KernelShape, hook: TrackHook):
                                                 + f * (3.0 * (p1 - p2) + p3 - p0)))
 
     @ti.func
-    def flat_depth(p, j: ti.template(), t, c, fp: ti.template(), fc: ti.template()):
+    def flat_depth(p, j, t, c, fp: ti.template(), fc: ti.template()):
         # wheel flat radius reduction (defects.wheel_flat_depth): fc[j] = (L, d, 2 pi r);
         # the phase differs across a pack, so a select, not a branch
         x = c * t - ld(fp, p, j)
@@ -479,24 +497,45 @@ def _build(shape: KernelShape, hook: TrackHook):
                 ps: ti.template(), kh: ti.template(), ds: ti.template(), ta: ti.template(),
                 tb: ti.template(), tc: ti.template(), td: ti.template(), tv: ti.template(),
                 tix: ti.template(), trl: ti.template(), fp: ti.template(),
-                fc: ti.template(), x0, c, inv_dx, cH, xoff):
-        # the contact forces (wheel, pack) for the state u (pack layout, every DOF)
+                fc: ti.template(), wdof: ti.template(), x0, c, inv_dx, cH, xoff):
+        # the contact forces (wheel, pack) for the state u (pack layout, every DOF): a
+        # run-time loop over the wheels (the per-wheel code is not unrolled, which bounds
+        # the compile time of trains), unrolled for up to UNROLL_WHEELS wheels on a track
+        # whose rail is cheap to evaluate (faster)
         P = ti.Matrix.zero(f64, nw, L)
-        for j in ti.static(range(nw)):
-            if ti.static(prescribed):
-                set_row(P, j, splat(ps[j]))
-            else:
-                X = x0 + c * t + wx[j]
-                d = (ld(u, p, wd[j]) - profile_at(prof, p, X * inv_dx)
-                     - rail(u, p, j, c * t + wx[j] - xoff, ta, tb, tc, td, tv, tix, trl))
-                if ti.static(flats[j]):
-                    d = d - flat_depth(p, j, t, c, fp, fc)
-                if ti.static(linear):
-                    set_row(P, j, ps[j] + kh[j] * (d - ds[j]))
-                else:
-                    dd = ti.max(d, 0.0)
-                    set_row(P, j, cH * dd * vsqrt(dd))
+        if ti.static(unroll):
+            for j in ti.static(range(nw)):
+                set_row_at(P, j, contact_force(u, t, prof, p, j, wx, ps, kh, ds, ta, tb, tc, td,
+                                               tv, tix, trl, fp, fc, wdof, x0, c, inv_dx, cH,
+                                               xoff))
+        else:
+            for j in range(nw):
+                set_row_at(P, j, contact_force(u, t, prof, p, j, wx, ps, kh, ds, ta, tb, tc, td,
+                                               tv, tix, trl, fp, fc, wdof, x0, c, inv_dx, cH,
+                                               xoff))
         return P
+
+    @ti.func
+    def contact_force(u: ti.template(), t, prof: ti.template(), p, j, wx: ti.template(),
+                      ps: ti.template(), kh: ti.template(), ds: ti.template(),
+                      ta: ti.template(), tb: ti.template(), tc: ti.template(),
+                      td: ti.template(), tv: ti.template(), tix: ti.template(),
+                      trl: ti.template(), fp: ti.template(), fc: ti.template(),
+                      wdof: ti.template(), x0, c, inv_dx, cH, xoff):
+        # wheel j's contact force [N] on every realisation of pack p (an L-vector)
+        Pj = splat(ps[j])
+        if ti.static(not prescribed):
+            X = x0 + c * t + wx[j]
+            d = (ld(u, p, wdof[j]) - profile_at(prof, p, X * inv_dx)
+                 - rail(u, p, j, c * t + wx[j] - xoff, ta, tb, tc, td, tv, tix, trl))
+            if ti.static(any_flat):  # 0 on the wheels without one (fc[j] = 0)
+                d = d - flat_depth(p, j, t, c, fp, fc)
+            if ti.static(linear):
+                Pj = ps[j] + kh[j] * (d - ds[j])
+            else:
+                dd = ti.max(d, 0.0)
+                Pj = cH * dd * vsqrt(dd)
+        return Pj
 
     @ti.func
     def positions(t, c, wx: ti.template(), xoff):
@@ -575,7 +614,7 @@ def _build(shape: KernelShape, hook: TrackHook):
                ys: pa2, vs: pa2, acc: pa2, sy: pa2, sv: pa2,
                AK: nd2, AC: nd2, gv: nd1, W: nd2, ta: nd2, tb: nd2, tc: nd2, td: nd2,
                tv: nd1, tix: ni2, trl: pa2, ts: pa2, fp: pa2, fc: nd2,
-               wx: nd1, ps: nd1, kh: nd1, ds: nd1,
+               wx: nd1, ps: nd1, kh: nd1, ds: nd1, wdof: ni1,
                s0: ti.i32, nsteps: ti.i32, dt: f64, x0: f64, c: f64, inv_dx: f64, cH: f64,
                rec_from: ti.i32, rec_to: ti.i32, level: f64, every: ti.i32, n_keep: ti.i32):
         for p in range(y.shape[0]):
@@ -599,19 +638,19 @@ def _build(shape: KernelShape, hook: TrackHook):
                     h = 0.5 * dt
                     stage(y, v, ys, vs, acc, sy, sv, p, 1.0, True, h)
                     P2 = contact(ys, t + h, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                                 trl, fp, fc, x0, c, inv_dx, cH, xoff)
+                                 trl, fp, fc, wdof, x0, c, inv_dx, cH, xoff)
                     vehicle_accel(ys, vs, p, P2, AK, AC, gv, W, acc)
                     track_accel(ys, vs, p, P2, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
                                 tix, trl, acc)
                     stage(y, v, ys, vs, acc, sy, sv, p, 2.0, False, h)
                     P3 = contact(ys, t + h, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                                 trl, fp, fc, x0, c, inv_dx, cH, xoff)
+                                 trl, fp, fc, wdof, x0, c, inv_dx, cH, xoff)
                     vehicle_accel(ys, vs, p, P3, AK, AC, gv, W, acc)
                     track_accel(ys, vs, p, P3, positions(t + h, c, wx, xoff), ta, tb, tc, td, tv,
                                 tix, trl, acc)
                     stage(y, v, ys, vs, acc, sy, sv, p, 2.0, False, dt)
                     P4 = contact(ys, t_next, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                                 trl, fp, fc, x0, c, inv_dx, cH, xoff)
+                                 trl, fp, fc, wdof, x0, c, inv_dx, cH, xoff)
                     vehicle_accel(ys, vs, p, P4, AK, AC, gv, W, acc)
                     track_accel(ys, vs, p, P4, positions(t_next, c, wx, xoff), ta, tb, tc, td, tv,
                                 tix, trl, acc)
@@ -629,7 +668,7 @@ def _build(shape: KernelShape, hook: TrackHook):
                         put(v, p, i, ld(v, p, i) + ((1.0 + phi) * dt) * ai - (phi * dt) * api)
                         put(ap, p, i, ai)
                 P = contact(y, t_next, prof, p, wx, ps, kh, ds, ta, tb, tc, td, tv, tix,
-                            trl, fp, fc, x0, c, inv_dx, cH, xoff)
+                            trl, fp, fc, wdof, x0, c, inv_dx, cH, xoff)
                 if s + 1 >= rec_from and s + 1 < rec_to:
                     record_wheels(P, y, stats, p, t_next, c, dt, level, ps, wx, xoff, ta, tb,
                                   tc, td, tv, tix, trl)
@@ -744,8 +783,8 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
            hist, ys, vs, acc, sy, sv, AK, AC, gv, W, ta, tb, tc, td, tv, tix, trl_p,
            packed["ts"], fp_p, fc,
            _f64(model.wheel_x), _f64(model.static_loads), _f64(model.k_H), _f64(model.delta_s),
-           int(state.step), int(steps), float(dt), float(profiles.x0), float(model.speed),
-           float(1.0 / profiles.dx), float(model.c_H), int(records.record_from),
+           _i32(model.wheel_dofs), int(state.step), int(steps), float(dt), float(profiles.x0),
+           float(model.speed), float(1.0 / profiles.dx), float(model.c_H), int(records.record_from),
            int(records.record_to), float(records.level), int(records.every), int(keep))
     for name, arr in written:
         arr[...] = from_packs(packed[name], R, arr.shape[1:])

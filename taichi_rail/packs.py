@@ -38,10 +38,10 @@ CPU_PACK_FEW_WHEELS = 8
 """... and for at most :data:`FEW_WHEELS` wheels."""
 
 FEW_WHEELS = 2
-"""The kernel's compile time grows with wheels x ``L`` (the per-wheel contact code is
-unrolled): measured cold (``benchmarks/README.md``, "Packs"), L = 4 / 8: flat wagon (2
-wheels) 1.5 / 3.3 s, bogie-ch6 on fe-discrete (2) 5.1 / 9.1 s, class-181 on the bridge (4)
-15-17 / 30 s; L = 8 runs 1.5-1.7x faster than L = 4 on each."""
+"""The kernel's compile time grows with ``L`` and the wheels: measured cold
+(``benchmarks/README.md``, "Packs"), L = 4 / 8: flat wagon (2 wheels) 1.7 / 3.9 s, bogie-ch6
+on fe-discrete (2) 3.8 / 6.7 s, class-181 on the bridge (4) 9.1 / 18.6 s; L = 8 runs
+1.5-1.6x faster than L = 4 on each."""
 
 
 def cpu_pack(n_w: int) -> int:
@@ -130,7 +130,8 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
     there (plain, not atomic: a lane owns its pack); ``ld4``/``put4`` the same at
     ``u[p, j, q]``; ``row(M, i)`` row ``i`` of a register matrix ``M`` (rows: DOFs or wheels,
     columns: the pack; ``i`` compile-time), ``row_at(M, i)`` the same for a run-time ``i``
-    and ``set_row(M, i, x)``; ``splat(x)`` a scalar on every realisation;
+    and ``set_row(M, i, x)`` / ``set_row_at`` (run-time ``i``); ``splat(x)`` a scalar on
+    every realisation;
     ``vsqrt``/``vcos`` element-wise.
     """
     f64 = ti.f64
@@ -169,6 +170,11 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
         return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
 
     @ti.func
+    def set_row_at(M: ti.template(), i, x):
+        for l in ti.static(lanes):
+            M[i, l] = x[l]
+
+    @ti.func
     def set_row(M: ti.template(), i: ti.template(), x):
         for l in ti.static(lanes):
             M[i, l] = x[l]
@@ -186,5 +192,6 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
         return ti.Vector([ti.cos(x[l]) for l in ti.static(lanes)], dt=f64)
 
     return SimpleNamespace(L=L, pack_array=pack_array, ld=ld, put=put, add=add, ld4=ld4,
-                           put4=put4, row=row, row_at=row_at, set_row=set_row, splat=splat,
+                           put4=put4, row=row, row_at=row_at, set_row=set_row,
+                           set_row_at=set_row_at, splat=splat,
                            vsqrt=vsqrt, vcos=vcos)
