@@ -250,7 +250,7 @@ def format_bench(result: dict[str, Any]) -> str:
         f"fp64 bound {m['peak_vector_flops'] / 1e9:.1f} GFLOP/s ({m['cores']} cores x "
         f"{m['mhz']:.0f} MHz x {m['simd_lanes_fp64']} lanes x 2 FMA x 2 pipes; scalar "
         f"{m['peak_scalar_flops'] / 1e9:.1f}); {result['flops_per_step']} FLOP per "
-        f"realisation-step",
+        f"realisation-step; taichi: {result.get('taichi_pack', 1)} realisations per lane",
         "",
     ]
     head = (f"{'engine':<10} {'realisation-steps/s':>19} {'ours/peer':>9} "
