@@ -119,6 +119,22 @@ def _setup(problem: str, R: int, steps: int, seed: int):
     return model, plan.dt, profiles, initial_state(model, profiles)
 
 
+def fresh_rows(model, state0, profiles, rows: slice):
+    """``(state, empty records, profiles)`` of realisations ``rows`` of a problem, copies."""
+    from taichi_rail.records import Records
+
+    st = state0.copy()
+    for name in ("y", "v", "a_prev", "force"):
+        setattr(st, name, np.ascontiguousarray(getattr(st, name)[rows]))
+    if st.support is not None:  # per-realisation ballast factors (hung sleepers)
+        st.support = np.ascontiguousarray(st.support[rows])
+    phase = None if profiles.flat_phase is None else profiles.flat_phase[rows]
+    prof = type(profiles)(np.ascontiguousarray(profiles.values[rows]), profiles.dx,
+                          profiles.x0, phase, profiles.flat_shape)
+    R = st.y.shape[0]
+    return st, Records.empty(R, model.n_w, n_track=getattr(model, "n_track_stats", 1)), prof
+
+
 def blas_threads(n: int | None) -> int | None:
     """Set the threads of the OpenBLAS libraries loaded in this process (numpy's) to ``n``
     (``None``: leave them); returns the previous count, ``None`` where none was found.
@@ -167,7 +183,6 @@ def run(problem: str, *, realisations: int = 256, steps: int = 2000,
     checks (a peer that is missing or fails its check has a status and no rate)."""
     from benchmarks.bench_wagon import cpu_bound
     from taichi_rail import backend, kernels, reference
-    from taichi_rail.records import Records
 
     if threads is not None:
         backend.init("cpu", threads)
@@ -176,15 +191,7 @@ def run(problem: str, *, realisations: int = 256, steps: int = 2000,
     static = float(np.max(model.static_loads))
 
     def fresh(rows: slice):
-        st = state0.copy()
-        for name in ("y", "v", "a_prev", "force"):
-            setattr(st, name, np.ascontiguousarray(getattr(st, name)[rows]))
-        if st.support is not None:  # per-realisation ballast factors (hung sleepers)
-            st.support = np.ascontiguousarray(st.support[rows])
-        prof = type(profiles)(np.ascontiguousarray(profiles.values[rows]), profiles.dx,
-                              profiles.x0)
-        R = st.y.shape[0]
-        return st, Records.empty(R, model.n_w, n_track=model.n_track_stats), prof
+        return fresh_rows(model, state0, profiles, rows)
 
     # check: first check_steps, numpy_realisations rows
     sub, full = slice(0, numpy_realisations), slice(0, realisations)

@@ -52,46 +52,33 @@ def setup(problem: str, R: int, steps: int, seed: int = 1):
     return model, dt, profiles, state, mesh_flops_per_step(model, kernels.MeshTrackHook(model))
 
 
-def _fresh(model, state0, profiles, rows: slice):
-    from taichi_rail.records import Records
-
-    st = state0.copy()
-    for name in ("y", "v", "a_prev", "force"):
-        setattr(st, name, np.ascontiguousarray(getattr(st, name)[rows]))
-    if st.support is not None:
-        st.support = np.ascontiguousarray(st.support[rows])
-    prof = type(profiles)(np.ascontiguousarray(profiles.values[rows]), profiles.dx,
-                          profiles.x0, profiles.flat_phase, profiles.flat_shape)
-    R = st.y.shape[0]
-    return st, Records.empty(R, model.n_w, n_track=getattr(model, "n_track_stats", 1)), prof
-
-
 def run(problem: str, packs: tuple[int, ...], *, realisations: int | None = None,
         steps: int | None = None, repeats: int = 2, threads: int | None = None,
         check_rows: int = 8, check_steps: int = 100) -> list[dict]:
     """One row per pack size: rate, first call, checks (see the module docstring)."""
+    from benchmarks.bench_mesh import fresh_rows
     from benchmarks.bench_wagon import cpu_bound
     from taichi_rail import backend, kernels, reference
 
     backend.init("cpu", threads)
     R0, n0 = DEFAULT_SIZE[problem]
     R, steps = realisations or R0, steps or n0
-    model, dt, profiles, state0, flops = setup(problem, R, steps)
+    model, dt, profiles, state0, flops = setup(problem, R, max(steps, check_steps))
     static = float(np.max(model.static_loads))
     sub = slice(0, min(check_rows, R))
-    s_ref, r_ref, p_ref = _fresh(model, state0, profiles, sub)
+    s_ref, r_ref, p_ref = fresh_rows(model, state0, profiles, sub)
     reference.advance(model, "rk4", s_ref, r_ref, p_ref, steps=check_steps, dt=dt)
     bound = cpu_bound(threads)
     rows, base = [], None
     for L in packs:
-        s, r, p = _fresh(model, state0, profiles, sub)
+        s, r, p = fresh_rows(model, state0, profiles, sub)
         t0 = time.perf_counter()
         kernels.advance(model, "rk4", s, r, p, steps=check_steps, dt=dt, pack=L)
         first = time.perf_counter() - t0
         check = float(np.max(np.abs(s.force - s_ref.force)) / static)
         best, cores, force = np.inf, None, None
         for _ in range(repeats):
-            s, r, p = _fresh(model, state0, profiles, slice(0, R))
+            s, r, p = fresh_rows(model, state0, profiles, slice(0, R))
             c0, t0 = time.process_time(), time.perf_counter()
             kernels.advance(model, "rk4", s, r, p, steps=steps, dt=dt, pack=L)
             wall = time.perf_counter() - t0

@@ -404,11 +404,12 @@ class KernelShape:
 
     Attributes
     ----------
-    n_v, n_w: vehicle DOFs and wheels. wheel_dofs: state index of each wheel.
+    n_v, n_w: vehicle DOFs and wheels.
     track: the hook's key. linear: linearised Hertz. integrator: ``"rk4"`` | ``"zhai"``.
     psi, phi: Zhai's parameters (unused by RK4).
-    flats: whether each wheel has a wheel flat (its radius reduction is evaluated in the
-    contact law). prescribed: moving forces (the contact forces are the static loads).
+    flats: whether any wheel has a wheel flat (the radius reductions are evaluated in the
+    contact law; 0 on the wheels without one). prescribed: moving forces (the contact
+    forces are the static loads).
     pattern_kc, pattern_w: per vehicle DOF, the columns where ``A_K`` or ``A_C`` is nonzero
     and the wheels where ``W`` is (empty: dense). pack: realisations per lane
     (:mod:`taichi_rail.packs`).
@@ -416,13 +417,12 @@ class KernelShape:
 
     n_v: int
     n_w: int
-    wheel_dofs: tuple[int, ...]
     track: tuple
     linear: bool
     integrator: str
     psi: float = 0.5
     phi: float = 0.5
-    flats: tuple[bool, ...] = ()
+    flats: bool = False
     prescribed: bool = False
     pattern_kc: tuple[tuple[int, ...], ...] = ()
     pattern_w: tuple[tuple[int, ...], ...] = ()
@@ -451,7 +451,7 @@ def _build(shape: KernelShape, hook: TrackHook):
     n = nv + nt
     linear, rk4 = shape.linear, shape.integrator == "rk4"
     prescribed = shape.prescribed
-    any_flat = any(shape.flats)
+    any_flat = shape.flats
     unroll = hook.unroll_contact and nw <= UNROLL_WHEELS
     pattern_kc, pattern_w = shape.pattern_kc, shape.pattern_w
     if not pattern_kc:  # no pattern given: dense
@@ -501,7 +501,9 @@ def _build(shape: KernelShape, hook: TrackHook):
         # the contact forces (wheel, pack) for the state u (pack layout, every DOF): a
         # run-time loop over the wheels (the per-wheel code is not unrolled, which bounds
         # the compile time of trains), unrolled for up to UNROLL_WHEELS wheels on a track
-        # whose rail is cheap to evaluate (faster)
+        # whose rail is cheap to evaluate (faster). The two loops stay apart: one loop over
+        # j = outer * inner + i serving both gave the same forces only to round-off
+        # (fast-math contracts it differently), and results are kept bit for bit
         P = ti.Matrix.zero(f64, nw, L)
         if ti.static(unroll):
             for j in ti.static(range(nw)):
@@ -703,12 +705,12 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
     if pack is None:
         pack = backend.pack_size(model.n_w)
     pack = check_pack(pack)
-    flats = tuple(bool(f) for f in flats) if flats is not None else (False,) * model.n_w
     shape = KernelShape(n_v=model.n_v, n_w=model.n_w,
-                        wheel_dofs=tuple(int(i) for i in model.wheel_dofs), track=hook.key,
+                        track=hook.key,
                         linear=model.linear, integrator=integ.name,
                         psi=getattr(integ, "psi", 0.5), phi=getattr(integ, "phi", 0.5),
-                        flats=flats, prescribed=bool(getattr(model, "prescribed", False)),
+                        flats=bool(flats is not None and any(flats)),
+                        prescribed=bool(getattr(model, "prescribed", False)),
                         pattern_kc=_pattern((np.asarray(model.A_K) != 0)
                                             | (np.asarray(model.A_C) != 0)),
                         pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack)
