@@ -55,7 +55,7 @@ from taichi_rail import fixed_mesh
 from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
 from taichi_rail.errors import ModelError
 from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
-from taichi_rail.integrators import check_dt_for, get_integrator, stable_dt_for
+from taichi_rail.integrators import DEFAULT_SAFETY, check_dt_against, system_step_bound
 from taichi_rail.records import RECORD_FOREVER
 from taichi_rail.system import LinearSystem, assemble
 from taichi_rail.tracks.bridge import BridgeTrack
@@ -68,6 +68,10 @@ JOINT_GRID = 0.02
 """Largest profile grid step [m] when a dipped joint is added (15 points per 0.3 m ramp)."""
 
 PHASE_MODES = ("uniform", "grid")
+
+HERTZ_FACTOR_CAP = 100.0 ** (1.0 / 3.0)
+"""Largest Hertz stiffening factor :func:`hertz_limit` looks at: ``k_H ∝ P^(1/3)``, so this is
+a contact force of 100 P_s, where the runner's runaway test flags a realisation anyway."""
 
 
 @dataclass(frozen=True)
@@ -114,6 +118,9 @@ class CasePlan:
     (fixed mesh). flat_origin, joint_origin: track positions [m] of the sleepers the
     wheel-flat phases and the dipped-joint positions are measured from.
     static_max: maximum static mid-span deflection [m] and moment [N m] (bridge).
+    hertz_limit: the Hertz stiffening factor up to which ``dt`` is stable
+    (:func:`hertz_limit`): a realisation whose peak force exceeds ``P_s hertz_limit³`` is
+    flagged unstable.
     """
 
     model: Any
@@ -128,6 +135,7 @@ class CasePlan:
     joint_origin: float | None = None
     static_max: tuple[float, float] | None = None
     defects: Defects = field(default_factory=Defects)
+    hertz_limit: float = HERTZ_FACTOR_CAP
 
     @property
     def n_track_stats(self) -> int:
@@ -135,11 +143,37 @@ class CasePlan:
         return self.model.n_track_stats
 
 
-def omega_max(plan_model: Any, lin: LinearSystem | None) -> float:
-    """The stability bound's ``omega_max`` [rad/s] for either kind of model."""
-    from taichi_rail.integrators import max_frequency
+def step_bound(plan_model: Any, lin: LinearSystem | None, integrator,
+               hertz_factor: float = 1.0) -> float:
+    """The stability bound [s] of ``integrator`` for either kind of model, with the Hertz
+    springs scaled by ``hertz_factor`` (the damped linearised system; see
+    :func:`taichi_rail.integrators.system_step_bound`)."""
+    if lin is not None:
+        return system_step_bound(lin, integrator, hertz_factor)
+    return fixed_mesh.step_bound(plan_model, integrator, hertz_factor)
 
-    return max_frequency(lin) if lin is not None else fixed_mesh.max_frequency(plan_model)
+
+def hertz_limit(plan_model: Any, lin: LinearSystem | None, integrator, dt: float) -> float:
+    """The largest factor ``s`` on every Hertz spring ``k_H`` for which ``dt`` [s] is still
+    inside the stability bound, at most :data:`HERTZ_FACTOR_CAP` (found to 0.5 %).
+
+    A nonlinear Hertz spring stiffens as ``k_H (P/P_s)^(1/3)``: a realisation whose peak
+    contact force exceeds ``P_s s³`` was integrated outside the stability region of its own
+    linearisation, so its numbers cannot be trusted (the runner flags it unstable). Linear
+    contact and moving forces do not stiffen: the cap.
+    """
+    if plan_model.linear or getattr(plan_model, "prescribed", False):
+        return HERTZ_FACTOR_CAP
+    if step_bound(plan_model, lin, integrator, HERTZ_FACTOR_CAP) >= dt:
+        return HERTZ_FACTOR_CAP
+    lo, hi = 1.0, HERTZ_FACTOR_CAP
+    while hi / lo > 1.005:
+        mid = math.sqrt(lo * hi)
+        if step_bound(plan_model, lin, integrator, mid) >= dt:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def plan_case(case) -> CasePlan:
@@ -162,10 +196,11 @@ def plan_case(case) -> CasePlan:
                              "defects on the fe-discrete track only (this version)")
         lin = assemble(system)
         model = build_model(system)
-        dt = _time_step(run, omega_max(model, lin))
+        dt = _time_step(run, step_bound(model, lin, run.integrator))
         steps = math.ceil(run.distance / (c * dt) - 1e-9)
         return CasePlan(model, lin, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9),
-                        RECORD_FOREVER, track.model, defects=defects)
+                        RECORD_FOREVER, track.model, defects=defects,
+                        hertz_limit=hertz_limit(model, lin, run.integrator, dt))
     if defects and not isinstance(track, FEDiscreteTrack):
         raise ModelError("defect.kind", _first_kind(defects),
                          "defects on the fe-discrete track only (this version)")
@@ -212,7 +247,7 @@ def plan_case(case) -> CasePlan:
                              f"<= {m.x_start + m.length - x_lead0:.4g} m with the track on "
                              "the bridge (the leading wheel must stay on the rail; lengthen "
                              "track.approach)")
-    dt = _time_step(run, omega_max(model, None))
+    dt = _time_step(run, step_bound(model, None, run.integrator))
     steps = math.ceil(run.distance / (c * dt) - 1e-9)
     record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
     record_to = RECORD_FOREVER
@@ -249,7 +284,8 @@ def plan_case(case) -> CasePlan:
             static_max = (track.static_midspan_max(wx, P),
                           track.static_midspan_moment_max(wx, P))
     return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
-                    flat_origin, joint_origin, static_max, defects)
+                    flat_origin, joint_origin, static_max, defects,
+                    hertz_limit(model, None, run.integrator, dt))
 
 
 def _first_kind(defects: Defects) -> str:
@@ -265,10 +301,10 @@ def _wheel_x(system) -> np.ndarray:
     return np.asarray(system.train.wheel_x if prescribed else vm.wheel_x, dtype=float)
 
 
-def _time_step(run, w: float) -> float:
+def _time_step(run, bound: float) -> float:
     if run.dt == "auto":
-        return stable_dt_for(w, run.integrator)
-    return check_dt_for(run.dt, w, get_integrator(run.integrator))
+        return DEFAULT_SAFETY * bound
+    return check_dt_against(run.dt, bound, run.integrator)
 
 
 def _phase(mode: float | str, r: int, size: int, bay: float, rng: np.random.Generator) -> float:
@@ -341,6 +377,17 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
                 support[i, list(drawn.sleepers)] = 0.0
     grid = ProfileGrid(np.ascontiguousarray(values), dx, x0, flat_phase, flat_shape)
     return grid, support
+
+
+TRACK_OUTPUTS: dict[str, tuple[str, ...]] = {
+    "beam-fd": ("rail_displacement_max",),
+    "fe-discrete": ("rail_displacement_max", "pad_force_max", "ballast_force_max",
+                    "rail_moment_max"),
+    "bridge": ("bridge_deflection_max", "bridge_moment_max", "impact_factor",
+               "impact_factor_moment"),
+}
+"""The per-realisation outputs :func:`track_outputs` gives per track model (the store
+creates their arrays up front, so each chunk's checksum covers a fixed set)."""
 
 
 def track_outputs(plan: CasePlan, summaries: dict[str, np.ndarray],

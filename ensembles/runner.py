@@ -19,9 +19,13 @@ Statistics (per wheel, over the stable realisations):
 * ``max``/``min``: distribution over realisations of each realisation's extreme ``P`` [N].
 * ``loss_of_contact_fraction``: time with ``P <= 0`` over the recording time of all.
 
-A realisation is **unstable** when its final state or its sums are not finite or its force
-left ``[-100 P_s, 100 P_s]`` (no physical case comes near: a wheel flat gives ~4 P_s); it
-is counted in ``unstable``, stored with its flag and excluded from every statistic.
+A realisation is **unstable** when its final state or its sums are not finite, its force
+left ``[-100 P_s, 100 P_s]`` (no physical case comes near: a wheel flat gives ~4 P_s), or its
+peak force stiffened the Hertz springs (``k_H ∝ P^(1/3)``) beyond the factor up to which the
+step is inside the damped stability bound (:func:`ensembles.case_plan.hertz_limit`: with
+``dt = "auto"``, half the bound, that is beyond 100 P_s; a user ``dt`` near the bound is
+caught here even when loss of contact keeps the force from running away); it is counted in
+``unstable``, stored with its flag and excluded from every statistic.
 """
 
 from __future__ import annotations
@@ -41,7 +45,7 @@ from taichi_rail.initial_state import EnsembleState
 from taichi_rail.integrators import get_integrator
 from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
 
-from .case_plan import plan_case, realisation_inputs, track_outputs
+from .case_plan import TRACK_OUTPUTS, plan_case, realisation_inputs, track_outputs
 from .sampling import ProfileSampler
 
 Progress = Callable[[int, int, int], None]
@@ -117,8 +121,11 @@ def time_step(case) -> float:
     return plan_case(case).dt
 
 
-def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray) -> np.ndarray:
-    """(R,) bool: non-finite state or sums, or a force beyond RUNAWAY x P_s (module doc)."""
+def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray,
+                   hertz_limit: float) -> np.ndarray:
+    """(R,) bool: non-finite state or sums, a force beyond RUNAWAY x P_s, or a peak force
+    beyond ``P_s hertz_limit³``, where the stiffened Hertz springs put ``dt`` outside the
+    stability bound (module doc)."""
     s = records.stats
     bad = ~np.all(np.isfinite(state.y), axis=1) | ~np.all(np.isfinite(state.v), axis=1)
     bad |= ~np.all(np.isfinite(s[..., SUMSQ]), axis=1)
@@ -126,7 +133,8 @@ def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray) -
         recorded = s[..., COUNT] > 0
         swing = np.maximum(np.abs(s[..., MAX] - static), np.abs(s[..., MIN] - static))
         runaway = recorded & ((swing > RUNAWAY * static)
-                              | (s[..., SUMSQ] > (RUNAWAY * static) ** 2 * s[..., COUNT]))
+                              | (s[..., SUMSQ] > (RUNAWAY * static) ** 2 * s[..., COUNT])
+                              | (s[..., MAX] > hertz_limit ** 3 * static))
     return bad | np.any(runaway, axis=1)
 
 
@@ -193,7 +201,8 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
                     progress(case.index, done, steps * (last - first))
         stats[start - first:stop - first] = records.stats
         track_stats[start - first:stop - first] = records.track
-        unstable[start - first:stop - first] = _flag_unstable(state, records, model.static_loads)
+        unstable[start - first:stop - first] = _flag_unstable(
+            state, records, model.static_loads, plan.hertz_limit)
         if records.history.shape[0]:
             history[start - first:start - first + records.history.shape[0]] = records.history
     predicted = None
@@ -361,7 +370,8 @@ def case_layout(case, size: int | None = None, *, predict: bool = True):
                       static=model.static_loads.copy(), dt=dt, speed=c, steps=steps,
                       histories=min(case.record.histories, size),
                       history_time=(np.arange(steps // every) + 1) * every * dt,
-                      integrator=case.run.integrator, predicted=predicted)
+                      integrator=case.run.integrator, predicted=predicted,
+                      outputs=TRACK_OUTPUTS.get(plan.track_model, ()))
 
 
 def result_from_store(path: str | Path, case_pos: int) -> CaseResult:

@@ -37,6 +37,8 @@ from scipy.sparse import linalg as sparse_linalg
 from .contact import static_compression
 from .errors import ModelError
 from .initial_state import ROUNDOFF_FLOOR, hertz_force, hertz_slope, to_band, vehicle_arrays
+from .integrators import get_integrator, state_eigenvalues
+from .integrators import step_bound as damped_step_bound
 from .supports import active_supports, support_element_forces
 
 PAD_MAX, BALLAST_MAX, RAIL_MOMENT_MAX = range(3)
@@ -189,19 +191,32 @@ class FixedMesh:
         """``K`` plus the support springs (n_t, n_t) for ballast factors ``scale`` (n_s,) and
         the active elements (default all)."""
         kp, _, kb, _ = self.support_constants
-        K = self.K.copy()
         ps = np.ones(self.n_s) if pad_on is None else pad_on.astype(float)
         bs = scale * (1.0 if ballast_on is None else ballast_on.astype(float))
-        r, z = self.support_dofs[:, 0], self.support_dofs[:, 1]
-        np.add.at(K, (r, r), kp * ps)
-        np.add.at(K, (z, z), kp * ps + kb * bs)
-        np.add.at(K, (r, z), -kp * ps)
-        np.add.at(K, (z, r), -kp * ps)
+        K = self._with_supports(self.K, kp * ps, kb * bs)
+        z = self.support_dofs[:, 1]
         free = z[(ps == 0) & (bs == 0)]  # a sleeper held by nothing: hold it at 0
         K[free, :] = 0.0
         K[:, free] = 0.0
         K[free, free] = 1.0
         return K
+
+    def support_damping(self) -> np.ndarray:
+        """``C`` plus the dampers of every support element (n_t, n_t) [N s/m]."""
+        _, cp, _, cb = self.support_constants
+        return self._with_supports(self.C, np.full(self.n_s, cp), np.full(self.n_s, cb))
+
+    def _with_supports(self, base: np.ndarray, pad: np.ndarray, ballast: np.ndarray
+                       ) -> np.ndarray:
+        """``base`` (n_t, n_t) plus the pad (rail-sleeper) and ballast (sleeper-ground)
+        coefficients (n_s,) each, as springs or dampers."""
+        A = base.copy()
+        r, z = self.support_dofs[:, 0], self.support_dofs[:, 1]
+        np.add.at(A, (r, r), pad)
+        np.add.at(A, (z, z), pad + ballast)
+        np.add.at(A, (r, z), -pad)
+        np.add.at(A, (z, r), -pad)
+        return A
 
 
 @dataclass(frozen=True)
@@ -408,10 +423,53 @@ def max_frequency(model: MeshEnsembleModel, offsets: tuple[float, ...] = (0.0, 0
 def damped_spectral_radius(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> float:
     """``max |λ|`` [1/s] of ``λ² M + λ C + K = 0`` (the first-order state matrix's
     eigenvalues), the bound an explicit step needs when damping is large."""
-    n = M.shape[0]
-    Minv = np.linalg.inv(M)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ K, -Minv @ C]])
-    return float(np.max(np.abs(np.linalg.eigvals(A))))
+    return float(np.max(np.abs(state_eigenvalues(M, C, K))))
+
+
+def linearised_matrices(model: MeshEnsembleModel, positions: np.ndarray,
+                        hertz_factor: float = 1.0
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``M, C, K`` (n, n) of vehicle and track linearised about the static load with the
+    wheels at mesh coordinates ``positions`` (n_w,) [m]: every support element active with
+    its spring and damper, Hertz springs ``hertz_factor * k_H`` (none for moving forces)."""
+    m = model.mesh
+    nv, nt = model.n_v, model.n_t
+    n = nv + nt
+    M, C, K = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
+    M[:nv, :nv], M[nv:, nv:] = model.M_v, m.M
+    C[:nv, :nv], C[nv:, nv:] = model.M_v @ model.A_C, m.support_damping()
+    K[:nv, :nv], K[nv:, nv:] = model.K_v, m.support_stiffness(np.ones(m.n_s))
+    if not model.prescribed:
+        dofs, N, _ = m.weights_at(positions)
+        for j in range(model.n_w):
+            e = np.zeros(n)
+            e[model.wheel_dofs[j]] = 1.0
+            np.add.at(e, nv + dofs[j], -N[j])
+            K += hertz_factor * model.k_H[j] * np.outer(e, e)
+    return M, C, K
+
+
+def bound_positions(model: MeshEnsembleModel) -> list[np.ndarray]:
+    """The wheel positions (n_w,) [m] at which the damped stability bound is evaluated: the
+    leading wheel at mid-mesh, on a node and mid-element (a Hertz spring on a node loads the
+    nodal mass, between nodes it couples the light rotation DOFs; the undamped radius rule
+    of :func:`max_frequency` also looks at the start position)."""
+    m = model.mesh
+    start = model.wheel_positions(0.0)
+    mid = start - start[0] + m.x_start + 0.5 * m.length
+    return [mid + off * m.element_length for off in (0.0, 0.5)]
+
+
+def step_bound(model: MeshEnsembleModel, integrator, hertz_factor: float = 1.0) -> float:
+    """The stability bound [s] of ``integrator`` on the vehicle over the fixed mesh: the
+    smaller of the radius rule ``limit / max_frequency`` (undamped) and the damped bound
+    :func:`~taichi_rail.integrators.step_bound` of the linearised system with every damper,
+    over :func:`bound_positions`, with the Hertz springs scaled by ``hertz_factor``."""
+    integ = get_integrator(integrator)
+    legacy = integ.limit / max_frequency(model) if hertz_factor == 1.0 else math.inf
+    damped = min(damped_step_bound(*linearised_matrices(model, x, hertz_factor), integ)
+                 for x in bound_positions(model))
+    return min(legacy, damped)
 
 
 def _largest_eigenvalue(K: np.ndarray, M: np.ndarray) -> float:

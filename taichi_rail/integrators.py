@@ -5,25 +5,27 @@ vehicle and the co-moving track DOFs, with the Hertz contact forces ``P`` [N] ev
 the displacements only (no contact damping). The kernels (:mod:`taichi_rail.kernels`) and the
 numpy reference (:mod:`taichi_rail.reference`) implement the same update formulas.
 
-Stability. The step is bounded by ``omega_max * dt <= limit``, with ``omega_max`` [rad/s] the
-highest undamped natural frequency of the system linearised about the static load (Hertz
-springs ``k_H`` included) from the generalised eigenproblem ``K phi = omega² M phi``:
+Stability. An explicit step is stable on the linearised system (Hertz springs ``k_H`` at
+the static load included) when every eigenvalue ``lambda`` of its first-order state matrix
+``[[0, I], [-M^-1 K, -M^-1 C]]`` has ``lambda dt`` inside the method's stability region.
+:func:`step_bound` finds that edge for the **damped** system, mode by mode
+(:meth:`Integrator.mode_limits`), and the bound used is the smaller of it and the radius rule
+``omega_max * dt <= limit`` (``omega_max`` the highest undamped frequency of
+``K phi = omega² M phi``, or ``max |lambda|`` for a convected track):
 
 * classical RK4: ``limit = 2.785``, the negative-real-axis end of its stability region; the
-  imaginary-axis end is ``2 sqrt 2 = 2.828``, so 2.785 bounds both;
+  imaginary-axis end is ``2 sqrt 2 = 2.828``. RK4 maps each eigenvalue to ``R(lambda dt)``,
+  so the modal edge is exact; in some directions it is below 2.785 (2.6156 at 122°, a
+  damping ratio of 0.53), which the radius rule alone would miss.
 * Zhai (1996) with ``psi = phi = 1/2``: ``limit = 2.0`` for an undamped mode. For
   ``x'' = -omega² x`` and ``h = omega dt`` the one-step matrix on ``(x, v dt, a_- dt²)`` has
   the characteristic polynomial ``-lambda (lambda² - (2 - h²) lambda + 1)``: the two roots
   have product 1 and stay on the unit circle (no numerical damping) while ``|2 - h²| <= 2``,
-  i.e. ``h <= 2`` — the central-difference limit. Damping lowers it (measured with
-  :func:`amplification_matrix` in the tests): 1.81 at a damping ratio of 0.05, 1.35 at 0.2,
-  0.83 at 0.5.
-
-For a non-symmetric (convected) track ``omega_max`` is the largest eigenvalue modulus of the
-damped state matrix (:func:`max_frequency`). Its top modes are nearly undamped (on the
-imaginary axis), where RK4's edge is 2.83; over the whole left half plane RK4's stability
-region contains the half disc of radius 2.6156 (reached at 122°), so ``safety * 2.785`` with
-the default safety is well inside it in every direction.
+  i.e. ``h <= 2`` — the central-difference limit. Damping lowers it: 1.81 at a damping ratio
+  of 0.05, 1.35 at 0.2, 0.83 at 0.5. On the flat wagon of the quickstart the damped edge is
+  ``omega_max dt = 1.36``; the undamped rule accepted steps up to 2.0, where nonlinear runs
+  diverged into loss of contact without running away. Zhai's modal edge is exact only for
+  classical damping, so :func:`step_bound` checks it on the whole one-step matrix.
 
 :data:`DEFAULT_SAFETY` = 0.5 leaves room for the Hertz stiffening (``k_H ∝ P^{1/3}``: under
 twice the static load ``omega`` grows by at most ``2^{1/6} = 1.12``) and for Zhai's loss of
@@ -33,7 +35,9 @@ range with the damping of the track modes (damping ratio up to about 0.35 stays 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+from collections.abc import Callable
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
@@ -66,6 +70,16 @@ class Integrator:
         if not self.limit > 0:
             raise ValueError(f"integrator {self.name}: limit must be > 0, got {self.limit}")
 
+    modal_bound_is_exact = True
+    """Whether :meth:`mode_limits` gives the exact bound of any linear system (a method
+    that is a function of the state matrix, as RK4), or only of classically damped ones
+    (then :func:`step_bound` verifies it on the whole one-step matrix)."""
+
+    def mode_limits(self, lam: np.ndarray) -> np.ndarray:
+        """The largest stable ``dt |lambda|`` [-] for each eigenvalue ``lambda`` [1/s]
+        (complex, ``Im >= 0``, ``Re <= 0``) of the first-order state matrix."""
+        raise NotImplementedError
+
 
 @dataclass(frozen=True)
 class RK4(Integrator):
@@ -75,6 +89,18 @@ class RK4(Integrator):
     limit: float = 2.785
     order: int = 4
     evaluations: int = 4
+
+    def mode_limits(self, lam: np.ndarray) -> np.ndarray:
+        """Where the ray from 0 through ``lambda`` leaves the region ``|R(z)| <= 1``,
+        ``R(z) = 1 + z + z²/2 + z³/6 + z⁴/24`` (exact: RK4 maps each eigenvalue ``lambda``
+        of the state matrix to ``R(lambda dt)``)."""
+        u = lam / np.abs(lam)
+
+        def growth(h: np.ndarray) -> np.ndarray:
+            z = h * u
+            return np.abs(1.0 + z * (1.0 + z / 2.0 * (1.0 + z / 3.0 * (1.0 + z / 4.0))))
+
+        return first_exit(growth, lam.size, 3.0)
 
 
 @dataclass(frozen=True)
@@ -98,6 +124,30 @@ class Zhai(Integrator):
     psi: float = 0.5
     phi: float = 0.5
 
+    modal_bound_is_exact = False
+
+    def mode_limits(self, lam: np.ndarray) -> np.ndarray:
+        """Each complex pair as the oscillator ``x'' + 2 zeta omega x' + omega² x = 0`` with
+        ``omega = |lambda|``, ``zeta = -Re lambda / |lambda|`` (exact for classical damping);
+        a real eigenvalue as the smaller of the critically damped oscillator's edge and 1,
+        the edge of Zhai's velocity update (two-step Adams-Bashforth) on ``v' = lambda v``."""
+        zeta = np.clip(-lam.real / np.abs(lam), 0.0, 1.0)
+        real = lam.imag <= 1e-12 * np.abs(lam)
+        zeta = np.where(real, 1.0, zeta)
+        edges = first_exit(lambda h: self._oscillator_radius(h, zeta), lam.size, 2.05)
+        return np.where(real, np.minimum(edges, 1.0), edges)
+
+    def _oscillator_radius(self, h: np.ndarray, zeta: np.ndarray) -> np.ndarray:
+        """Spectral radius of the one-step matrix on ``(x, v dt, a_- dt²)`` of the
+        oscillator at ``h = omega dt``, (N,) for (N,) ``h`` and ``zeta``."""
+        psi, phi = self.psi, self.phi
+        acc = np.stack([-h * h, -2.0 * zeta * h, np.zeros_like(h)], axis=-1)  # a dt²
+        G = np.empty(h.shape + (3, 3))
+        G[..., 0, :] = np.array([1.0, 1.0, -psi]) + (0.5 + psi) * acc
+        G[..., 1, :] = np.array([0.0, 1.0, -phi]) + (1.0 + phi) * acc
+        G[..., 2, :] = acc
+        return np.max(np.abs(np.linalg.eigvals(G)), axis=-1)
+
 
 INTEGRATORS: dict[str, Integrator] = {"rk4": RK4(), "zhai": Zhai()}
 """The integrators by campaign name."""
@@ -110,6 +160,79 @@ def get_integrator(name: str | Integrator) -> Integrator:
     if name not in INTEGRATORS:
         raise ModelError("run.integrator", name, f"one of {sorted(INTEGRATORS)}")
     return INTEGRATORS[name]
+
+
+STABLE_TOLERANCE = 1e-9
+"""A spectral radius up to ``1 + STABLE_TOLERANCE`` counts as stable (an undamped mode of
+Zhai's method sits on the unit circle, computed to round-off)."""
+
+
+def first_exit(growth: Callable[[np.ndarray], np.ndarray], n: int, h_max: float,
+               scan: int = 400, iterations: int = 48) -> np.ndarray:
+    """Per mode, the first ``h`` in ``(0, h_max]`` where ``growth(h) > 1`` (``h_max`` if
+    none), (n,): a scan of ``scan`` points, then bisection of the first unstable interval.
+
+    ``growth(h)`` maps per-mode values ``h`` (n,) to the growth factors (n,)."""
+    grid = np.linspace(0.0, h_max, scan + 1)[1:]
+    unstable = np.stack([growth(np.full(n, h)) > 1.0 + STABLE_TOLERANCE for h in grid])
+    first = np.where(unstable.any(axis=0), np.argmax(unstable, axis=0), scan)
+    lo = np.where(first > 0, grid[np.maximum(first - 1, 0)], 0.0)
+    hi = np.where(first < scan, grid[np.minimum(first, scan - 1)], h_max)
+    open_ = first < scan
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        bad = growth(mid) > 1.0 + STABLE_TOLERANCE
+        hi = np.where(open_ & bad, mid, hi)
+        lo = np.where(open_ & ~bad, mid, lo)
+    return np.where(open_, lo, h_max)
+
+
+_BOUNDS: dict[str, float] = {}
+VERIFY_MAX_DOFS = 600
+"""Largest system whose one-step matrix :func:`step_bound` checks densely (3n for Zhai)."""
+
+
+def state_eigenvalues(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Eigenvalues [1/s] (2n,) of ``[[0, I], [-M^-1 K, -M^-1 C]]``: ``lambda² M + lambda C +
+    K = 0``."""
+    n = M.shape[0]
+    A = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    return np.linalg.eigvals(A)
+
+
+def step_bound(M: np.ndarray, C: np.ndarray, K: np.ndarray,
+               integrator: str | Integrator) -> float:
+    """The largest time step [s] for which ``integrator`` is stable on the damped linear
+    system ``M q'' + C q' + K q = 0`` (n, n each).
+
+    Every eigenvalue ``lambda`` of the state matrix must have ``lambda dt`` in the method's
+    stability region: ``dt <= min mode_limits(lambda) / |lambda|`` (modes with ``Re lambda
+    > 0`` are taken on the imaginary axis: the integrator cannot make them decay). Where
+    that is exact only for classical damping (Zhai) the result is checked on the whole
+    one-step matrix (:func:`amplification_matrix`, up to :data:`VERIFY_MAX_DOFS` DOFs) and
+    lowered by 2 % steps until its spectral radius is ``<= 1``. Cached by the matrices'
+    bytes (a case plans the same system for every chunk).
+    """
+    integ = get_integrator(integrator)
+    key = hashlib.sha1(b"".join(np.ascontiguousarray(a, dtype=float).tobytes()
+                                for a in (M, C, K)) + integ.name.encode()).hexdigest()
+    if key in _BOUNDS:
+        return _BOUNDS[key]
+    lam = state_eigenvalues(M, C, K)
+    scale = np.max(np.abs(lam))
+    lam = lam[(lam.imag >= 0.0) & (np.abs(lam) > 1e-9 * scale)]
+    lam = np.where(lam.real > 0.0, 1j * lam.imag, lam)
+    lam = lam[np.abs(lam) > 0.0]
+    dt = float(np.min(integ.mode_limits(lam) / np.abs(lam)))
+    if not integ.modal_bound_is_exact and M.shape[0] <= VERIFY_MAX_DOFS:
+        for _ in range(100):
+            G = amplification_matrix(M, C, K, integ, dt)
+            if np.max(np.abs(np.linalg.eigvals(G))) <= 1.0 + STABLE_TOLERANCE:
+                break
+            dt *= 0.98
+    _BOUNDS[key] = dt
+    return dt
 
 
 def linearised_matrices(lin: LinearSystem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -151,40 +274,59 @@ def max_frequency(lin: LinearSystem) -> float:
 
 def stable_dt_for(omega_max: float, integrator: str | Integrator,
                   safety: float = DEFAULT_SAFETY) -> float:
-    """``dt = safety * limit / omega_max`` [s] for a known ``omega_max`` [rad/s]."""
+    """``dt = safety * limit / omega_max`` [s] for a known undamped ``omega_max`` [rad/s]
+    (the radius rule alone: :func:`step_bound` also covers damping)."""
     if not 0 < safety <= 1:
         raise ValueError(f"safety = {safety!r} is not allowed: expected 0 < safety <= 1")
     return safety * get_integrator(integrator).limit / omega_max
 
 
-def check_dt_for(dt: float, omega_max: float, integrator: str | Integrator) -> float:
-    """Return ``dt`` [s] if ``omega_max dt`` is within the integrator's stability limit.
+def check_dt_against(dt: float, bound: float, integrator: str | Integrator) -> float:
+    """Return ``dt`` [s] if ``0 < dt <= bound`` [s], the integrator's stability bound.
 
     Raises
     ------
     ModelError
-        With key ``"run.dt"``, naming the bound, ``omega_max`` and the integrator.
+        With key ``"run.dt"``, naming the bound and the integrator.
     """
     integ = get_integrator(integrator)
-    bound = integ.limit / omega_max
     if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and 0 < dt <= bound):
         raise ModelError("run.dt", dt,
                          f"a time step 0 < dt <= {bound:.4g} s, the stability bound of "
-                         f"{integ.name} (omega_max dt <= {integ.limit}, omega_max = "
-                         f"{omega_max:.6g} rad/s of the linearised system); dt = 'auto' "
-                         f"picks {DEFAULT_SAFETY} of it")
+                         f"{integ.name} on the damped linearised system (every mode inside "
+                         f"the method's stability region); dt = 'auto' picks {DEFAULT_SAFETY} "
+                         "of it")
     return float(dt)
+
+
+def check_dt_for(dt: float, omega_max: float, integrator: str | Integrator) -> float:
+    """:func:`check_dt_against` the radius rule ``limit / omega_max`` [s] alone."""
+    return check_dt_against(dt, get_integrator(integrator).limit / omega_max, integrator)
 
 
 def stable_dt(lin: LinearSystem, integrator: str | Integrator,
               safety: float = DEFAULT_SAFETY) -> float:
-    """``dt = safety * limit / omega_max`` [s] (see the module docstring for the factor)."""
-    return stable_dt_for(max_frequency(lin), integrator, safety)
+    """``dt = safety * step_bound`` [s] of the linearised system (module docstring)."""
+    if not 0 < safety <= 1:
+        raise ValueError(f"safety = {safety!r} is not allowed: expected 0 < safety <= 1")
+    return safety * system_step_bound(lin, integrator)
 
 
 def check_dt(dt: float, lin: LinearSystem, integrator: str | Integrator) -> float:
-    """:func:`check_dt_for` with ``omega_max`` of the linearised system ``lin``."""
-    return check_dt_for(dt, max_frequency(lin), integrator)
+    """:func:`check_dt_against` the damped bound :func:`system_step_bound` of ``lin``."""
+    return check_dt_against(dt, system_step_bound(lin, integrator), integrator)
+
+
+def system_step_bound(lin: LinearSystem, integrator: str | Integrator,
+                      hertz_factor: float = 1.0) -> float:
+    """The stability bound [s] of ``integrator`` on the linearised system ``lin`` with its
+    Hertz springs scaled by ``hertz_factor`` [-]: the smaller of the radius rule
+    ``limit / omega_max`` and :func:`step_bound` of the damped system."""
+    if hertz_factor != 1.0:
+        lin = replace(lin, k_H=lin.k_H * hertz_factor)
+    integ = get_integrator(integrator)
+    M, C, K = linearised_matrices(lin)
+    return min(integ.limit / max_frequency(lin), step_bound(M, C, K, integ))
 
 
 def amplification_matrix(M: np.ndarray, C: np.ndarray, K: np.ndarray,

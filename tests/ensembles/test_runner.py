@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from ensembles import runner
+from ensembles.case_plan import HERTZ_FACTOR_CAP, plan_case
 from ensembles.sampling import ProfileSampler, realisation_rng
 from ensembles.spec import load_campaign
 from ensembles.store import open_store
@@ -222,6 +223,53 @@ def test_user_dt_above_the_bound_is_refused(tmp_path):
         runner.run_campaign(load_campaign(text), out=tmp_path / "x.zarr", arch="cpu")
     assert err.value.key == "run.dt" and "stability bound" in str(err.value)
     assert not (tmp_path / "x.zarr").exists()
+
+
+def _zhai_case(dt, *, speed="40.0", psd_class=4, size=16):
+    text = campaign_text(size=size, chunk=size, distance=200.0, warmup=50.0, speed=speed)
+    text = text.replace("warmup = 50.0", f"warmup = 50.0\nintegrator = \"zhai\"\ndt = {dt}")
+    return load_campaign(text.replace("track_class = 4", f"track_class = {psd_class}")).cases[0]
+
+
+def test_zhai_steps_of_the_issue_repro_are_refused():
+    """Issue 18: Zhai at dt = 4.0e-4 s on this wagon was accepted (84 % of the undamped
+    bound) and gave sigma_P = 318 kN with nonlinear Hertz and 0 unstable; the damped bound
+    is 3.22e-4 s."""
+    for dt, speed in [(4.0e-4, "40.0"), (4.74e-4, "40.0"), (3.5e-4, "100.0")]:
+        with pytest.raises(ModelError) as err:
+            plan_case(_zhai_case(dt, speed=speed))
+        assert err.value.key == "run.dt" and "damped" in str(err.value)
+
+
+def test_zhai_near_its_bound_converges_or_is_flagged():
+    """Nonlinear Hertz, Zhai: at 90 % and 98 % of the damped bound sigma_P equals that at
+    half the bound (the method's O(dt²) error, here < 1e-3 relative, is the tolerance); at
+    the bound itself every realisation whose force rose above static is flagged (the
+    stiffened Hertz springs put the step outside the stability region), none is averaged."""
+    bound = plan_case(_zhai_case('"auto"')).dt / 0.5
+
+    def result(f):
+        return runner.run_case(_zhai_case(repr(f * bound)), 7, advance=reference.advance)
+
+    def sigma(res):
+        assert not res.unstable.any()
+        return np.sqrt(np.mean(res.summaries["rms"] ** 2, axis=0))
+
+    s_ref = sigma(result(0.5))
+    for f in (0.9, 0.98):
+        assert sigma(result(f)) == pytest.approx(s_ref, rel=1e-3)
+    edge = result(1.0)
+    rose = np.max(edge.summaries["max"] - edge.static, axis=1) > 0.0
+    assert rose.any() and np.array_equal(edge.unstable, rose | edge.unstable)
+    assert edge.unstable[rose].all()
+
+
+def test_the_stiffening_limit_follows_the_step():
+    auto = plan_case(_zhai_case('"auto"'))
+    assert auto.hertz_limit == pytest.approx(HERTZ_FACTOR_CAP)
+    near = plan_case(_zhai_case(repr(0.9 / 0.5 * auto.dt)))
+    # omega of the wheel-on-Hertz mode grows about as sqrt(s): s ~ (1 / 0.9)^2 = 1.23
+    assert 1.1 < near.hertz_limit < 1.45
 
 
 def test_profiles_depend_only_on_seed_case_and_realisation():

@@ -19,6 +19,8 @@ from taichi_rail.integrators import (
     max_frequency,
     spectral_radius,
     stable_dt,
+    step_bound,
+    system_step_bound,
 )
 from taichi_rail.records import Records
 from taichi_rail.reference import advance
@@ -146,3 +148,66 @@ except backend.BackendError as e:
                          check=True)
     assert "refused:" in out.stdout and "threads=2" in out.stdout
     assert "[Taichi]" not in out.stdout  # Taichi's banner goes to stderr
+
+
+# --- the damped stability bound (issue 18: a Zhai step between the damped and the undamped
+# limit was accepted, and nonlinear runs there gave sigma_P of 318 kN instead of 655 N) ---
+
+@pytest.mark.parametrize(("zeta", "edge"), [(0.0, 2.0), (0.05, 1.81), (0.2, 1.354),
+                                            (0.5, 0.8284)])
+def test_zhai_mode_limit_is_the_oscillators_edge(zeta, edge):
+    lam = np.array([complex(-zeta, np.sqrt(1.0 - zeta**2))])
+    h = float(INTEGRATORS["zhai"].mode_limits(lam)[0])
+    # edges of the one-step matrix measured independently by amplification_matrix (to the
+    # digits quoted: the test above); the bisection itself is to 1e-12
+    assert h == pytest.approx(edge, rel=2e-3)
+    assert _oscillator_radius("zhai", 0.999 * h, zeta) <= 1.0 + 1e-9
+    assert _oscillator_radius("zhai", 1.001 * h, zeta) > 1.0 + 1e-9
+
+
+def test_rk4_mode_limits_are_the_edges_of_its_region():
+    lam = np.array([-1.0 + 0j, 1j, np.exp(1j * np.deg2rad(122.0))])
+    h = INTEGRATORS["rk4"].mode_limits(lam)
+    # real-axis root of |R| = 1: 2.785293; imaginary axis: 2 sqrt 2; 2.6156 at 122 degrees
+    assert h == pytest.approx([2.785293, 2.0 * np.sqrt(2.0), 2.6156], rel=2e-4)
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "zhai"])
+@pytest.mark.parametrize("preset", ["flat-wagon", "bogie-ch5", "class-181"])
+def test_step_bound_is_the_edge_of_the_damped_system(preset, integrator):
+    """Independent check on the whole one-step matrix (vehicle damping is not classical, so
+    Zhai's modal estimate alone would not be exact): stable just below, unstable above."""
+    lin = assemble(System(vehicle_preset(preset), DiscreteMassTrack(), HertzContact(), 40.0))
+    M, C, K, _, _ = lin.monolithic()
+    b = step_bound(M, C, K, integrator)
+
+    def radius(dt):
+        return np.max(np.abs(np.linalg.eigvals(amplification_matrix(M, C, K, integrator, dt))))
+
+    assert radius(0.999 * b) <= 1.0 + 1e-9
+    # Zhai's verification lowers the modal estimate in 2 % steps, so the edge is within 2 %
+    assert radius(1.021 * b) > 1.0 + 1e-9
+
+
+def test_zhai_bound_on_the_quickstart_wagon_is_the_damped_one():
+    """The flat wagon on discrete masses: omega_max dt <= 2.0 (undamped) accepted 4.74e-4 s;
+    the damped system's edge is at omega_max dt = 1.36 (3.22e-4 s), and the issue's 4.0e-4
+    s is refused."""
+    lin = assemble(System(vehicle_preset("flat-wagon"), DiscreteMassTrack(), HertzContact(),
+                          40.0))
+    w = max_frequency(lin)
+    assert system_step_bound(lin, "zhai") * w == pytest.approx(1.36, abs=0.01)
+    with pytest.raises(ModelError) as err:
+        check_dt(4.0e-4, lin, "zhai")
+    assert err.value.key == "run.dt"
+    # RK4 keeps its radius rule where that is the smaller (lightly damped top mode)
+    assert system_step_bound(lin, "rk4") == pytest.approx(2.785 / w, rel=1e-12)
+
+
+def test_stiffened_hertz_springs_lower_the_bound():
+    lin = assemble(System(vehicle_preset("flat-wagon"), DiscreteMassTrack(), HertzContact(),
+                          40.0))
+    b1 = system_step_bound(lin, "zhai")
+    b2 = system_step_bound(lin, "zhai", hertz_factor=2.0)
+    # the top mode is the wheel on its Hertz spring: omega grows by up to sqrt 2
+    assert b1 / np.sqrt(2.0) * 0.99 <= b2 < b1
