@@ -122,6 +122,7 @@ def write_report(path: str | Path, out: str | Path) -> Path:
     from analysis import figures
 
     path, out = Path(path), Path(out)
+    store.check_integrity(path)
     out.mkdir(parents=True, exist_ok=True)
     campaign = store.campaign_of(path)
     attrs = dict(store.open_store(path).attrs)

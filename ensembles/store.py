@@ -78,6 +78,8 @@ OUTPUT_UNITS = {"impact_factor": "1", "bridge_deflection_max": "m", "bridge_mome
 """CONTRACT ``outputs`` names and units."""
 PHASES = ("sampling", "integration")
 """Timed phases of a chunk (``runner.Timer`` names) stored in ``chunks/seconds``."""
+DIGEST_WORDS = 4
+"""A chunk's SHA-256 is stored as 4 uint64 words in ``chunks/digest``."""
 
 
 class StoreError(ModelError):
@@ -98,7 +100,8 @@ class CaseLayout:
     n_w: wheels. static: P_s [N], (n_w,). dt: time step [s]. speed: c [m/s].
     steps: steps per realisation. histories: kept histories. history_time: (n_hist,) [s].
     integrator: ``"rk4"`` | ``"zhai"``. predicted: per-wheel CONTRACT ``predicted``
-    mappings or ``None`` (no linear prediction).
+    mappings or ``None`` (no linear prediction). outputs: names of the per-realisation
+    outputs of its track model (CONTRACT ``outputs``), created with the store.
     """
 
     index: int
@@ -113,6 +116,7 @@ class CaseLayout:
     history_time: np.ndarray
     integrator: str
     predicted: list[dict] | None
+    outputs: tuple[str, ...] = ()
 
 
 def sha256(text: str) -> str:
@@ -240,6 +244,8 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
                    dtype=bool, fill=True)
         _new_array(group, "contact_force_peak", (C, R), (1, chunk), ("case", "realisation"),
                    sweep)
+        for name in sorted({o for lay in layouts for o in lay.outputs} - {"contact_force_peak"}):
+            _new_array(group, name, (C, R), (1, chunk), ("case", "realisation"), sweep)
         _new_array(group, "history_force", (C, H, S, W), (1, max(1, min(chunk, H)), S, W),
                    ("case", "history", "sample", "wheel"), sweep)
         chunks = group.create_group("chunks")
@@ -248,6 +254,9 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
         _new_array(chunks, "seconds", (C, K, len(PHASES)), (1, 1, len(PHASES)),
                    ("case", "chunk", "phase"), "")
         chunks["seconds"].attrs["phases"] = list(PHASES)
+        _new_array(chunks, "digest", (C, K, DIGEST_WORDS), (1, 1, DIGEST_WORDS),
+                   ("case", "chunk", "word"), "", dtype=np.uint64, fill=0)
+        group.attrs["chunk_arrays"] = json.dumps(_chunk_arrays(group))
         zarr.consolidate_metadata(str(path))
     finally:
         ctx.__exit__(None, None, None)
@@ -289,6 +298,7 @@ def check_resumable(path: str | Path, campaign, layouts: Sequence[CaseLayout],
     except Exception as exc:  # noqa: BLE001 - any unreadable store is refused the same way
         raise StoreError(f"cannot resume {str(path)!r}: it is not a taichi-rail store "
                          f"({type(exc).__name__}); remove it or choose another --out") from None
+    check_campaign_text(path)
     if attrs.get("campaign_sha256") != sha256(campaign.text):
         raise StoreError(
             f"cannot resume {str(path)!r}: it was created by campaign "
@@ -326,6 +336,10 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
         for stale in path.rglob("*.partial"):
             stale.unlink(missing_ok=True)
         group = _open_group(path, "r+")
+        for case_pos, k, why in damaged_chunks(path):
+            warnings.warn(f"store {str(path)!r}: chunk {k} of case {case_pos} is damaged "
+                          f"({why}): recomputing it", stacklevel=2)
+            group["chunks/done"][case_pos, k] = 0
         runs = json.loads(group.attrs.get("runs", "[]"))
         group.attrs["runs"] = json.dumps(runs + [_run_entry("resume", provenance)])
         _consolidate(path)
@@ -394,7 +408,94 @@ def write_chunk(path: str | Path, case_pos: int, k: int, chunk: int, result) -> 
         group["history_force"][case_pos, lo:lo + h, :S, :nw] = result.history
     timing = getattr(result, "timing", {}) or {}
     group["chunks/seconds"][case_pos, k, :] = np.array([timing.get(p, 0.0) for p in PHASES])
+    if "chunks/digest" in group:
+        # read back: the checksum is of what the store holds, exactly as a check reads it
+        group["chunks/digest"][case_pos, k] = chunk_digest(group, case_pos, k)
     group["chunks/done"][case_pos, k] = 1
+
+
+def _chunk_arrays(group) -> list[str]:
+    """The arrays a store chunk writes a region of: every array with a ``realisation`` or
+    ``history`` dimension, and ``chunks/seconds``."""
+    names = [name for name in sorted(group.array_keys())
+             if _dims(group[name])[1:2] in (("realisation",), ("history",))]
+    return names + ["chunks/seconds"]
+
+
+def _dims(array) -> tuple[str, ...]:
+    return tuple(array.metadata.dimension_names or ())
+
+
+def chunk_digest(group, case_pos: int, k: int) -> np.ndarray:
+    """SHA-256 (as :data:`DIGEST_WORDS` uint64) of store chunk ``k`` of the case at
+    ``case_pos``: the name, shape and bytes of its region of every array in the store's
+    ``chunk_arrays`` attribute (a deleted Zarr chunk reads back as the fill value, so it
+    changes the digest; an unreadable one raises)."""
+    chunk = int(group.attrs["chunk"])
+    size = int(group["size"][case_pos])
+    lo, hi = k * chunk, min(size, (k + 1) * chunk)
+    h = hashlib.sha256()
+    for name in json.loads(group.attrs["chunk_arrays"]):
+        array = group[name]
+        if name == "chunks/seconds":
+            region = array[case_pos, k]
+        else:
+            region = array[case_pos, lo:min(hi, array.shape[1])]
+        region = np.ascontiguousarray(region)
+        h.update(f"{name}:{region.dtype.str}:{region.shape}".encode())
+        h.update(region.tobytes())
+    return np.frombuffer(h.digest(), dtype=np.uint64).copy()
+
+
+def damaged_chunks(path: str | Path) -> list[tuple[int, int, str]]:
+    """``(case_pos, k, why)`` of every chunk whose ``done`` flag is set but whose data do not
+    match the checksum written with it (missing, truncated or altered Zarr chunks: what a
+    power cut without fsync, a full disk or a hand edit can leave). A store written before
+    checksums existed has none to check: ``[]``."""
+    group = _open_group(Path(path), "r")
+    if "chunks/digest" not in group or "chunk_arrays" not in group.attrs:
+        return []
+    bad = []
+    try:
+        done = group["chunks/done"][...]
+    except Exception as exc:  # noqa: BLE001 - an unreadable flag file: every chunk is suspect
+        raise StoreError(f"store {str(path)!r}: its chunk flags cannot be read "
+                         f"({type(exc).__name__}); run into a new --out") from None
+    for case_pos, k in zip(*np.nonzero(done), strict=True):
+        try:
+            stored = group["chunks/digest"][case_pos, k]
+            ok = np.array_equal(stored, chunk_digest(group, int(case_pos), int(k)))
+            why = "its data do not match the checksum written with its done flag"
+        except Exception as exc:  # noqa: BLE001 - corrupt Zarr chunks raise many types
+            ok, why = False, f"its data cannot be read ({type(exc).__name__})"
+        if not ok:
+            bad.append((int(case_pos), int(k), why))
+    return bad
+
+
+def check_integrity(path: str | Path) -> None:
+    """Raise :class:`StoreError` naming the first damaged chunk (:func:`damaged_chunks`)
+    and how to repair it, or if the stored campaign text does not match its SHA-256."""
+    check_campaign_text(path)
+    bad = damaged_chunks(path)
+    if bad:
+        case_pos, k, why = bad[0]
+        chunk = int(_open_group(Path(path), "r").attrs["chunk"])
+        more = f" (and {len(bad) - 1} more)" if len(bad) > 1 else ""
+        raise StoreError(f"store {str(path)!r}: chunk {k} of case {case_pos} (realisations "
+                         f"{k * chunk}-{(k + 1) * chunk - 1}) is damaged{more}: {why}; "
+                         "`taichi-rail run CAMPAIGN --out STORE --resume` recomputes it")
+
+
+def check_campaign_text(path: str | Path) -> None:
+    """Raise :class:`StoreError` unless the store's ``campaign_text`` is there and matches
+    its ``campaign_sha256``."""
+    attrs = _open_group(Path(path), "r").attrs
+    text, digest = attrs.get("campaign_text"), attrs.get("campaign_sha256")
+    if not isinstance(text, str) or digest != sha256(text):
+        raise StoreError(f"store {str(path)!r}: its campaign text is missing or does not "
+                         "match its campaign_sha256 (edited or damaged); it cannot be read "
+                         "or resumed, run into a new --out")
 
 
 def read_case(path: str | Path, case_pos: int) -> dict[str, Any]:
