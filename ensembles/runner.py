@@ -435,7 +435,7 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
 
     for case in campaign.cases:  # refuse a bad case before running any
         plan_case(case)
-    path = Path(out) if out is not None else Path(f"{campaign.name}.zarr")
+    path = Path(out) if out is not None else Path(store.default_store_name(campaign.name))
     chunk = store.store_chunk(campaign)
     layouts = [case_layout(case, size, predict=False) for case in campaign.cases]
     if not resume:

@@ -34,8 +34,22 @@ cut is another matter: nothing is fsynced). The store itself is created under a 
 name and renamed into place, so it exists complete or not at all. A process killed anywhere before
 the flag is written leaves the flag 0: a resume recomputes that chunk (the results depend
 only on ``(seed, case, realisation)``) and overwrites the whole region, so nothing is lost
-and nothing is counted twice; a chunk whose flag is 1 is complete and never rerun. Stale
-``*.partial`` temporary files of a killed writer are removed on resume.
+and nothing is counted twice. Stale ``*.partial`` temporary files of a killed writer are
+removed on resume.
+
+Integrity. Just before its flag, a chunk's SHA-256 goes to ``chunks/digest`` (case, chunk,
+4 uint64): the name, shape and bytes of its region of every array listed in the
+``chunk_arrays`` attribute (fixed at creation: every output array is created with the
+store), read back from the store. A flag set over data that are not there (a power cut
+without fsync, a full disk, a deleted or edited Zarr chunk: it reads back as the fill value,
+or fails to decode) no longer passes for a finished chunk: :func:`damaged_chunks` finds it,
+``report`` refuses the store naming the chunk (:func:`check_integrity`), and ``--resume``
+clears its flag and recomputes it. The stored ``campaign_text`` must match
+``campaign_sha256``. Leftover ``.NAME.zarr.creating-*`` folders of a run killed while
+creating the store are reported (they hold no results).
+
+Paths. ``--out`` is used literally (:func:`literal`: no ``~`` expansion by a library), and
+the default store name is :func:`default_store_name` of the campaign name.
 
 Provenance (attributes): ``package``, ``version``, ``campaign`` (name), ``campaign_text``,
 ``campaign_sha256``, ``seed``, ``seeds`` (how realisation inputs are drawn), ``chunk`` (Z),
@@ -50,6 +64,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import time
 import uuid
 import warnings
@@ -117,6 +132,27 @@ class CaseLayout:
     integrator: str
     predicted: list[dict] | None
     outputs: tuple[str, ...] = ()
+
+
+STORE_NAME_MAX = 100
+"""Longest default store name (characters before ``.zarr``)."""
+
+
+def default_store_name(campaign_name: str) -> str:
+    """``NAME.zarr`` for a campaign name, made safe as one file name in the working
+    directory: every character but letters, digits, ``.``, ``_`` and ``-`` becomes ``_`` (so
+    no separator, ``~`` or control character survives), leading dots are dropped (no ``..``
+    and no hidden store), at most :data:`STORE_NAME_MAX` characters; ``campaign`` if nothing
+    is left."""
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", campaign_name).lstrip(".")[:STORE_NAME_MAX]
+    return f"{stem or 'campaign'}.zarr"
+
+
+def literal(path: str | Path) -> str:
+    """``path`` as an absolute file-system path with nothing expanded (no ``~``, no URL
+    scheme), the form every Zarr and xarray call here is given: a ``~`` in ``--out`` is a
+    directory of that name, as the user typed it."""
+    return os.path.abspath(os.fspath(path))
 
 
 def sha256(text: str) -> str:
@@ -233,8 +269,8 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
     final, path = path, path.with_name(f".{path.name}.creating-{uuid.uuid4().hex[:8]}")
     ctx = _quiet()
     try:
-        ds.to_zarr(str(path), mode="w-", zarr_format=3, consolidated=False)
-        group = zarr.open_group(str(path), mode="r+")
+        ds.to_zarr(literal(path), mode="w-", zarr_format=3, consolidated=False)
+        group = zarr.open_group(literal(path), mode="r+")
         sweep = " ".join(k for k in coords if k not in ("case", "realisation", "wheel",
                                                          "history", "sample"))
         for name in per_wheel_variables():
@@ -257,7 +293,7 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
         _new_array(chunks, "digest", (C, K, DIGEST_WORDS), (1, 1, DIGEST_WORDS),
                    ("case", "chunk", "word"), "", dtype=np.uint64, fill=0)
         group.attrs["chunk_arrays"] = json.dumps(_chunk_arrays(group))
-        zarr.consolidate_metadata(str(path))
+        zarr.consolidate_metadata(literal(path))
     finally:
         ctx.__exit__(None, None, None)
     os.rename(path, final)  # atomic: a store exists complete or not at all
@@ -329,6 +365,11 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
     resumed store does not belong to this campaign (:func:`check_resumable`).
     """
     path = Path(path)
+    leftovers = sorted(path.parent.glob(f".{path.name}.creating-*"))
+    if leftovers:
+        warnings.warn(f"{len(leftovers)} unfinished store creation(s) beside {str(path)!r} "
+                      f"(e.g. {str(leftovers[0])!r}) left by a run killed while creating "
+                      "the store; they hold no results and can be removed", stacklevel=2)
     if path.exists():
         if not resume:
             check_absent(path)
@@ -351,7 +392,7 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
 def _consolidate(path: Path) -> None:
     ctx = _quiet()
     try:
-        _zarr().consolidate_metadata(str(path))
+        _zarr().consolidate_metadata(literal(path))
     finally:
         ctx.__exit__(None, None, None)
 
@@ -359,7 +400,7 @@ def _consolidate(path: Path) -> None:
 def _open_group(path: Path, mode: str):
     ctx = _quiet()
     try:
-        return _zarr().open_group(str(path), mode=mode, use_consolidated=False)
+        return _zarr().open_group(literal(path), mode=mode, use_consolidated=False)
     finally:
         ctx.__exit__(None, None, None)
 
@@ -565,6 +606,6 @@ def open_store(path: str | Path) -> xr.Dataset:
     reading it never depends on a dask scheduler configured in this process)."""
     ctx = _quiet()
     try:
-        return xr.open_zarr(str(path), chunks=None)
+        return xr.open_zarr(literal(path), chunks=None)
     finally:
         ctx.__exit__(None, None, None)

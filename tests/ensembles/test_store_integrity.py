@@ -137,3 +137,30 @@ def test_an_edited_campaign_text_is_refused(reference, tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "campaign_sha256" in err
     with pytest.raises(store.StoreError, match="campaign_sha256"):
         runner.run_campaign(load_campaign(TEXT), out=path, arch="cpu", resume=True)
+
+
+@pytest.mark.parametrize(("name", "stored_as"), [
+    ("../escape", "_escape.zarr"), ("/abs/path", "_abs_path.zarr"), ("a/b/c", "a_b_c.zarr"),
+    ("~", "_.zarr"), ("...", "campaign.zarr"), ("tab\there\x1b[2J", "tab_here__2J.zarr"),
+    ("x" * 300, "x" * store.STORE_NAME_MAX + ".zarr"), ("ch4-wagon_1.2", "ch4-wagon_1.2.zarr")])
+def test_the_default_store_name_is_one_safe_file_name(name, stored_as):
+    assert store.default_store_name(name) == stored_as
+
+
+def test_no_write_outside_the_output_path(reference, tmp_path, monkeypatch):
+    """campaign.name = "../escape" and --out "~/x.zarr": the store lands in the working
+    directory (the first) and in a directory literally called "~" there (the second);
+    nothing is created beside the working directory or in $HOME."""
+    work, home = tmp_path / "work", tmp_path / "home"
+    work.mkdir()
+    home.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("HOME", str(home))
+    text = TEXT.replace('name = "integrity"', 'name = "../escape"').replace(
+        "size = 16", "size = 8")
+    out = runner.run_campaign(load_campaign(text), arch="cpu")
+    assert out["store"] == "_escape.zarr" and (work / "_escape.zarr" / "zarr.json").is_file()
+    runner.run_campaign(load_campaign(text), out="~/x.zarr", arch="cpu")
+    assert (work / "~" / "x.zarr" / "zarr.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["home", "work"]
+    assert list(home.iterdir()) == []
