@@ -132,7 +132,7 @@ def cmd_bench(args) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="taichi-rail",
         description="Ensemble solver for railway vehicle-track vertical dynamics (SI units).")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -187,15 +187,43 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with usage errors as one line (exit 2), like every other user error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``taichi-rail`` console script; returns the exit code."""
+    """Entry point of the ``taichi-rail`` console script; returns the exit code.
+
+    User errors give one line on stderr and exit code 2: bad input (:class:`ModelError`,
+    which includes campaign and store errors), a backend that is not there (``--arch cuda``
+    without a GPU), and files that cannot be written (permissions, a full or read-only
+    disk)."""
+    from taichi_rail.backend import BackendError
+
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (one line, 2) and --help (0)
+        return exc.code if isinstance(exc.code, int) else 2
     try:
         return args.func(args)
-    except ModelError as exc:
-        print(f"taichi-rail: error: {exc}", file=sys.stderr)
+    except (ModelError, BackendError) as exc:
+        print(f"taichi-rail: error: {_one_line(str(exc))}", file=sys.stderr)
         return 2
+    except OSError as exc:
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"taichi-rail: error: cannot write or read{where}: "
+              f"{exc.strerror or type(exc).__name__}", file=sys.stderr)
+        return 2
+
+
+def _one_line(text: str, limit: int = 2000) -> str:
+    """``text`` on one line, control characters shown escaped, at most ``limit`` chars."""
+    flat = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text.replace("\n", " "))
+    return flat if len(flat) <= limit else flat[:limit] + " ..."
 
 
 if __name__ == "__main__":  # pragma: no cover

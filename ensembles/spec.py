@@ -169,21 +169,39 @@ def _check_section(name: str, table: Any, schema: Mapping[str, Any]) -> None:
         _check_type(f"{name}.{key}", value, schema[key])
 
 
+CAMPAIGN_MAX_BYTES = 10 * 2**20
+"""Largest campaign file read [bytes] (the text is also stored with the results)."""
+
+
 def _parse_toml(source: str | Path) -> tuple[str, dict]:
     if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
                                     and source.endswith(".toml")):
         path = Path(source)
         try:
-            text = path.read_text()
+            with path.open("rb") as f:
+                data = f.read(CAMPAIGN_MAX_BYTES + 1)  # bounded: /dev/zero is a "file" too
         except OSError as exc:
             raise CampaignError("campaign file", str(path),
                                 f"a readable file ({exc.strerror})") from None
+        if len(data) > CAMPAIGN_MAX_BYTES:
+            raise CampaignError("campaign file", str(path),
+                                f"a TOML file of at most {CAMPAIGN_MAX_BYTES} bytes")
+        try:
+            text = data.decode("utf-8-sig")  # a leading byte-order mark is allowed
+        except UnicodeDecodeError as exc:
+            raise CampaignError("campaign file", str(path),
+                                f"UTF-8 text (byte {exc.start} is not)") from None
     else:
-        text = str(source)
+        text = str(source).removeprefix("\ufeff")
+    if "\x00" in text:
+        raise CampaignError("campaign file", "a NUL character", "UTF-8 text without NUL")
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError("campaign file", "TOML syntax", f"valid TOML ({exc})") from None
+    except RecursionError:
+        raise CampaignError("campaign file", "nesting too deep",
+                            "TOML whose arrays and tables nest a few levels") from None
 
 
 def _sweep_tables(raw: Any) -> list[dict[str, list]]:

@@ -401,6 +401,9 @@ def _open_group(path: Path, mode: str):
     ctx = _quiet()
     try:
         return _zarr().open_group(literal(path), mode=mode, use_consolidated=False)
+    except Exception as exc:  # noqa: BLE001 - a missing, foreign or torn store: one message
+        raise StoreError(f"store {str(path)!r} cannot be opened ({type(exc).__name__}): it "
+                         "is not a taichi-rail store, or its metadata are damaged") from None
     finally:
         ctx.__exit__(None, None, None)
 
