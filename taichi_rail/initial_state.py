@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .banded import bandwidth, from_band, to_band  # noqa: F401 - re-exported
 from .contact import static_compression
 from .errors import ModelError
 from .system import LinearSystem, System, assemble
@@ -42,41 +43,6 @@ static solve's round-off floor, ``cond(J) eps``)."""
 
 MAX_BAND = 8
 """Largest track bandwidth (number of off-diagonals on each side) the integrators accept."""
-
-
-def to_band(A: np.ndarray, band: int) -> np.ndarray:
-    """Banded storage (n, 2 band + 1) of a square ``A`` (n, n): ``out[i, band + k - i] =
-    A[i, k]`` for ``|k - i| <= band``, zero where ``k`` falls outside ``[0, n)``."""
-    n = A.shape[0]
-    out = np.zeros((n, 2 * band + 1))
-    for q in range(2 * band + 1):
-        off = q - band
-        i = np.arange(max(0, -off), min(n, n - off))
-        out[i, q] = A[i, i + off]
-    return out
-
-
-def from_band(B: np.ndarray, n: int | None = None) -> np.ndarray:
-    """The dense (n, n) matrix of banded storage ``B`` (n, 2 band + 1) (inverse of
-    :func:`to_band`)."""
-    n = B.shape[0] if n is None else n
-    band = (B.shape[1] - 1) // 2
-    A = np.zeros((n, n))
-    for q in range(B.shape[1]):
-        off = q - band
-        i = np.arange(max(0, -off), min(n, n - off))
-        A[i, i + off] = B[i, q]
-    return A
-
-
-def bandwidth(*mats: np.ndarray) -> int:
-    """Largest ``|i - k|`` over the nonzero entries of the square matrices ``mats``."""
-    b = 0
-    for A in mats:
-        i, k = np.nonzero(A)
-        if i.size:
-            b = max(b, int(np.max(np.abs(i - k))))
-    return b
 
 
 @dataclass(frozen=True)

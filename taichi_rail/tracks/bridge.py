@@ -28,6 +28,7 @@ from scipy import linalg, optimize
 
 from ..errors import ModelError, check_positive
 from .base import TrackModel, TrackParameter
+from .mesh import FixedMesh, hermite_coefficients, hermite_element
 
 
 @dataclass(frozen=True)
@@ -161,16 +162,7 @@ class BridgeTrack(TrackModel):
     def element_matrices(self) -> tuple[np.ndarray, np.ndarray]:
         """Consistent mass [kg, kg m, kg m²] and stiffness [N/m, N, N m] of one element,
         DOFs (w_a, θ_a, w_b, θ_b), shape (4, 4) each (cubic Hermite interpolation)."""
-        h, EI, mu = self.element_length, self.EI, float(self.mu)
-        k = EI / h**3 * np.array([[12, 6 * h, -12, 6 * h],
-                                  [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-                                  [-12, -6 * h, 12, -6 * h],
-                                  [6 * h, 2 * h * h, -6 * h, 4 * h * h]])
-        m = mu * h / 420.0 * np.array([[156, 22 * h, 54, -13 * h],
-                                       [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-                                       [54, 13 * h, 156, -22 * h],
-                                       [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
-        return m, k
+        return hermite_element(self.EI, float(self.mu), self.element_length)
 
     def _mass_stiffness(self) -> tuple[np.ndarray, np.ndarray]:
         ne = int(self.elements)
@@ -221,8 +213,6 @@ class BridgeTrack(TrackModel):
         deflection [m] and mid-span sagging moment [N m]; the rail moment at the wheels is
         the bridge moment under them.
         """
-        from ..fixed_mesh import FixedMesh, hermite_coefficients
-
         if self.with_track:
             from .track_on_bridge import track_on_bridge_mesh
 

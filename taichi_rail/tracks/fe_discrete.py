@@ -76,6 +76,7 @@ from ..errors import ModelError, check_positive
 from ..supports import active_supports, support_element_forces
 from ..vehicles import GRAVITY
 from .base import TrackModel, TrackParameter
+from .mesh import FixedMesh, polynomial_coefficients
 
 MASS_MODELS = ("timoshenko", "eq-6.4")
 """Rail element mass matrices: Φ-dependent consistent (default) or the thesis's eq 6.4."""
@@ -642,8 +643,6 @@ class FEDiscreteTrack(TrackModel):
             For a non-uniform mesh (odd ``elements_per_bay``: the half-bay overhangs would
             have other elements than the bays; the kernels need one element length).
         """
-        from ..fixed_mesh import FixedMesh, polynomial_coefficients
-
         if not self.uniform_mesh:
             raise ModelError("track.elements_per_bay", self.elements_per_bay,
                              "an even number (a uniform mesh, for the time-domain kernels)")

@@ -28,18 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fixed_mesh import FixedMesh, hermite_coefficients
-
-
-def _hermite_element(EI: float, mu: float, h: float) -> tuple[np.ndarray, np.ndarray]:
-    """Consistent mass and stiffness (4, 4) of a Hermite beam element (w1, θ1, w2, θ2)."""
-    k = EI / h**3 * np.array([[12, 6 * h, -12, 6 * h], [6 * h, 4 * h * h, -6 * h, 2 * h * h],
-                              [-12, -6 * h, 12, -6 * h], [6 * h, 2 * h * h, -6 * h, 4 * h * h]])
-    m = mu * h / 420.0 * np.array([[156, 22 * h, 54, -13 * h],
-                                   [22 * h, 4 * h * h, 13 * h, -3 * h * h],
-                                   [54, 13 * h, 156, -22 * h],
-                                   [-13 * h, -3 * h * h, -22 * h, 4 * h * h]])
-    return m, k
+from .mesh import FixedMesh, hermite_coefficients, hermite_element
 
 
 def track_on_bridge_mesh(bridge) -> FixedMesh:
@@ -72,7 +61,7 @@ def track_on_bridge_mesh(bridge) -> FixedMesh:
     sleeper = new[2 * rail_x.size:2 * rail_x.size + sleeper_x.size]
     bdof = new[2 * rail_x.size + sleeper_x.size:]
     M, K, C = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
-    m_e, k_e = _hermite_element(bridge.rail_EI, bridge.rail_mu, h_r)
+    m_e, k_e = hermite_element(bridge.rail_EI, bridge.rail_mu, h_r)
     for e in range(rail_x.size - 1):
         d = np.array([rail_w[e], rail_t[e], rail_w[e + 1], rail_t[e + 1]])
         M[np.ix_(d, d)] += m_e
