@@ -24,7 +24,7 @@ from scipy import integrate
 
 from taichi_rail.excitation import TrackPSD
 from taichi_rail.system import LinearSystem, System, assemble
-from taichi_rail.tracks import BeamFDTrack, TrackModel, receptance_from_matrices
+from taichi_rail.tracks import TrackModel, receptance_from_matrices
 
 from .peaks import first_peak_exceedance, peak_count, rice_rates, spectral_parameters
 
@@ -69,8 +69,9 @@ def _banded_solve(mats, omega: np.ndarray) -> np.ndarray:
 
 def uses_analytic_receptance(track: TrackModel, receptance: str = "infinite") -> bool:
     """Whether the prediction uses a closed-form receptance instead of the track's matrices:
-    ``beam-fd`` is predicted as the infinite beam (SPEC §8) unless ``receptance="matrices"``."""
-    return isinstance(track, BeamFDTrack) and _check_receptance(receptance) == "infinite"
+    a track whose ``RECEPTANCE`` is ``"infinite-beam"`` (``beam-fd``) is predicted as the
+    infinite beam (SPEC §8) unless ``receptance="matrices"``."""
+    return track.RECEPTANCE == "infinite-beam" and _check_receptance(receptance) == "infinite"
 
 
 def track_receptance(track: TrackModel, omega: np.ndarray, speed: float,
@@ -89,7 +90,7 @@ def track_receptance(track: TrackModel, omega: np.ndarray, speed: float,
                               EI=track.EI, mu=track.mu, kappa=track.kappa, gamma=track.gamma)
         return np.asarray(R).reshape(omega.size, wheel_x.size, wheel_x.size)
     mats = matrices if matrices is not None else track.matrices(wheel_x, speed)
-    if isinstance(track, BeamFDTrack):  # receptance="matrices": banded, same numbers
+    if track.BANDED:  # receptance="matrices": banded, same numbers
         return mats.contact_matrix.T[None] @ _banded_solve(mats, omega)
     return receptance_from_matrices(mats, omega)
 
@@ -151,7 +152,7 @@ def frequency_response(lin: LinearSystem, track: TrackModel,
     X = -(DinvW @ P[..., None])[..., 0]
     rail = (Rt @ P[..., None])[..., 0]
     track_dofs = None
-    if isinstance(track, BeamFDTrack) and not uses_analytic_receptance(track, receptance):
+    if track.BANDED and not uses_analytic_receptance(track, receptance):
         track_dofs = (_banded_solve(lin.track, w) @ P[..., None])[..., 0]
     elif (lin.track is not None and lin.track.n_dof
             and not uses_analytic_receptance(track, receptance)):

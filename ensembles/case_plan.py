@@ -4,7 +4,8 @@ window, the per-realisation defect inputs and the track outputs.
 Co-moving tracks (rigid, discrete-masses, beam-fd) keep the rules of issue 3: the profile
 starts under the wheels, statistics from ``run.warmup`` to ``run.distance``.
 
-Fixed-mesh tracks (choices written down here, where the thesis is silent):
+Fixed-mesh tracks (choices written down where the thesis is silent; each rule is a method
+of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only calls them):
 
 * ``fe-discrete``: the wheels start on the rail and the recording window begins when the
   **rear wheel reaches** ``record_margin`` (15 m), i.e. the leading wheel starts at
@@ -58,8 +59,7 @@ from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
 from taichi_rail.integrators import DEFAULT_SAFETY, check_dt_against, system_step_bound
 from taichi_rail.records import RECORD_FOREVER
 from taichi_rail.system import LinearSystem, assemble
-from taichi_rail.tracks.bridge import BridgeTrack
-from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+from taichi_rail.tracks import TRACK_MODELS
 
 DEFECT_STREAM = 7919
 """Fourth entry of the defect generator's seed sequence ``[seed, case, realisation, 7919]``."""
@@ -103,6 +103,12 @@ class Defects:
     def __bool__(self) -> bool:
         return bool(self.flats or self.joints or self.hung)
 
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The ``defect.kind`` names present, in table order of kind."""
+        return (("wheel-flat",) * bool(self.flats) + ("dipped-joint",) * bool(self.joints)
+                + ("hung-sleeper",) * bool(self.hung))
+
 
 @dataclass(frozen=True)
 class CasePlan:
@@ -121,6 +127,7 @@ class CasePlan:
     hertz_limit: the Hertz stiffening factor up to which ``dt`` is stable
     (:func:`hertz_limit`): a realisation whose peak force exceeds ``P_s hertz_limit³`` is
     flagged unstable.
+    outputs: the track's per-realisation output names (``TrackModel.OUTPUTS``).
     """
 
     model: Any
@@ -136,6 +143,7 @@ class CasePlan:
     static_max: tuple[float, float] | None = None
     defects: Defects = field(default_factory=Defects)
     hertz_limit: float = HERTZ_FACTOR_CAP
+    outputs: tuple[str, ...] = ()
 
     @property
     def n_track_stats(self) -> int:
@@ -190,108 +198,32 @@ def plan_case(case) -> CasePlan:
     defects: Defects = getattr(case, "defects", Defects())
     track = system.track
     c = system.speed
-    if not hasattr(track, "fixed_mesh"):
-        if defects:
-            raise ModelError("defect.kind", _first_kind(defects),
-                             "defects on the fe-discrete track only (this version)")
+    track.check_defects(defects.kinds)
+    if not track.has_fixed_mesh:
         lin = assemble(system)
         model = build_model(system)
         dt = _time_step(run, step_bound(model, lin, run.integrator))
         steps = math.ceil(run.distance / (c * dt) - 1e-9)
         return CasePlan(model, lin, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9),
                         RECORD_FOREVER, track.model, defects=defects,
-                        hertz_limit=hertz_limit(model, lin, run.integrator, dt))
-    if defects and not isinstance(track, FEDiscreteTrack):
-        raise ModelError("defect.kind", _first_kind(defects),
-                         "defects on the fe-discrete track only (this version)")
+                        hertz_limit=hertz_limit(model, lin, run.integrator, dt),
+                        outputs=track.OUTPUTS)
     wx = _wheel_x(system)
-    window = isinstance(track, FEDiscreteTrack) and track.moving_window
-    if window:
-        if defects.hung:
-            raise ModelError("defect.kind", "hung-sleeper",
-                             "no hung sleepers on a moving window (its supports do not move "
-                             "with the mesh in this version)")
-        # the vehicle rides mid-window, its rear wheel at least record_margin from the start
-        lo, hi = track.recording_window
-        x_lead0 = max(0.5 * (track.length - float(wx.min())), lo - float(wx.min()))
-        if x_lead0 + track.bay > hi:
-            raise ModelError("track.length", track.length,
-                             f">= {2 * lo - float(wx.min()) + track.bay:g} m for a moving "
-                             "window with this vehicle (record_margin each side)")
-    elif isinstance(track, FEDiscreteTrack):
-        lo, hi = track.recording_window
-        x_lead0 = lo - float(wx.min()) - run.warmup
-        if x_lead0 + float(wx.min()) < 0.0:
-            raise ModelError("run.warmup", run.warmup,
-                             f"<= record_margin = {lo:g} m on fe-discrete (recording starts "
-                             "when the rear wheel reaches record_margin; the wheels start "
-                             "on the rail)")
-        if x_lead0 + run.distance > hi + 1e-9:
-            raise ModelError("run.distance", run.distance,
-                             f"<= {hi - x_lead0:.6g} m on this fe-discrete track (the leading "
-                             f"wheel must stay within length - record_margin = {hi:g} m)")
-    else:
-        x_lead0 = -float(run.warmup)
+    x_lead0 = track.start_position(wx, run.warmup, run.distance, bool(defects.hung))
     model = fixed_mesh.build_mesh_model(system, x_lead0=x_lead0)
-    if isinstance(track, BridgeTrack) and track.with_track:
-        # the wheels stay on the rail: its free ends over rigid ground are a step of the
-        # loaded rail's deflection (a wheel rolling off one meets a 1-2 mm wall)
-        m = model.mesh
-        if x_lead0 + float(wx.min()) < m.x_start:
-            raise ModelError("run.warmup", run.warmup,
-                             f"<= {-m.x_start + float(wx.min()):.4g} m with the track on the "
-                             f"bridge (the rear wheel starts on the rail, which begins "
-                             f"{-m.x_start:g} m before the deck; lengthen track.approach)")
-        if x_lead0 + run.distance > m.x_start + m.length:
-            raise ModelError("run.distance", run.distance,
-                             f"<= {m.x_start + m.length - x_lead0:.4g} m with the track on "
-                             "the bridge (the leading wheel must stay on the rail; lengthen "
-                             "track.approach)")
+    track.check_run(model.mesh, wx, x_lead0, run.warmup, run.distance)
     dt = _time_step(run, step_bound(model, None, run.integrator))
     steps = math.ceil(run.distance / (c * dt) - 1e-9)
     record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
     record_to = RECORD_FOREVER
-    flat_origin = joint_origin = None
-    static_max = None
-    if isinstance(track, FEDiscreteTrack):
-        n_sx = track.n_sleepers + (int(run.distance / track.bay) + 2 if window else 0)
-        sx = track.bay * (0.5 + np.arange(n_sx))  # track coordinates (= mesh at t = 0)
-        if defects.flats:
-            f0 = defects.flats[0]
-            at_start = x_lead0 + run.warmup + wx[f0.flat.wheel]
-            k0 = int(np.searchsorted(sx, at_start + 0.5 * track.bay))
-            if k0 >= sx.size:
-                raise ModelError("run.warmup", run.warmup, "a run whose flatted wheel meets a "
-                                 "sleeper inside the recording window")
-            flat_origin = float(sx[k0])
-            end = flat_origin + f0.flat.circumference - 0.05
-            record_to = math.ceil((end - x_lead0 - wx[f0.flat.wheel]) / (c * dt) - 1e-9)
-            last = flat_origin + track.bay + f0.flat.length
-            if x_lead0 + wx[f0.flat.wheel] + run.distance < last:
-                raise ModelError("run.distance", run.distance,
-                                 f">= {last - x_lead0 - wx[f0.flat.wheel]:.4g} m (the flatted "
-                                 "wheel must pass its first impact in any phase)")
-        if defects.joints:
-            joint_origin = float(sx[np.argmin(np.abs(sx - 0.5 * track.length))])
-    if isinstance(track, BridgeTrack):
-        P = model.static_loads
-        if track.with_track:
-            from taichi_rail.tracks.track_on_bridge import static_probe_max
-
-            static_max = (static_probe_max(model.mesh, 0, wx, P),
-                          static_probe_max(model.mesh, 1, wx, P))
-        else:
-            static_max = (track.static_midspan_max(wx, P),
-                          track.static_midspan_moment_max(wx, P))
+    sites = track.defect_sites(wx, x_lead0, run.warmup, run.distance, defects)
+    if sites.record_end is not None:
+        record_to = math.ceil((sites.record_end - x_lead0 - wx[sites.record_wheel]) / (c * dt)
+                              - 1e-9)
+    static_max = track.static_reference(model.mesh, wx, model.static_loads)
     return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
-                    flat_origin, joint_origin, static_max, defects,
-                    hertz_limit(model, None, run.integrator, dt))
-
-
-def _first_kind(defects: Defects) -> str:
-    if defects.flats:
-        return "wheel-flat"
-    return "dipped-joint" if defects.joints else "hung-sleeper"
+                    sites.flat_origin, sites.joint_origin, static_max, defects,
+                    hertz_limit(model, None, run.integrator, dt), track.OUTPUTS)
 
 
 def _wheel_x(system) -> np.ndarray:
@@ -380,33 +312,51 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
 
 
 TRACK_OUTPUTS: dict[str, tuple[str, ...]] = {
-    "beam-fd": ("rail_displacement_max",),
-    "fe-discrete": ("rail_displacement_max", "pad_force_max", "ballast_force_max",
-                    "rail_moment_max"),
-    "bridge": ("bridge_deflection_max", "bridge_moment_max", "impact_factor",
-               "impact_factor_moment"),
+    name: cls.OUTPUTS for name, cls in TRACK_MODELS.items() if cls.OUTPUTS}
+"""The per-realisation outputs per track model (``TrackModel.OUTPUTS``; the store creates
+their arrays up front, so each chunk's checksum covers a fixed set)."""
+
+
+def _rail_max(plan, summaries, track_stats):
+    rail = summaries.get("rail_max")
+    if rail is None:
+        return None
+    return np.max(rail, axis=1) if rail.size else np.zeros(rail.shape[0])
+
+
+def _probe(k: int, reference: int | None = None):
+    def value(plan, summaries, track_stats):
+        v = track_stats[:, fixed_mesh.N_TRACK_STATS_BASE + k]
+        return v if reference is None else v / plan.static_max[reference]
+    return value
+
+
+def _column(k: int):
+    return lambda plan, summaries, track_stats: track_stats[:, k]
+
+
+OUTPUT_VALUES = {
+    "rail_displacement_max": _rail_max,
+    "pad_force_max": _column(fixed_mesh.PAD_MAX),
+    "ballast_force_max": _column(fixed_mesh.BALLAST_MAX),
+    "rail_moment_max": _column(fixed_mesh.RAIL_MOMENT_MAX),
+    "bridge_deflection_max": _probe(0),
+    "bridge_moment_max": _probe(1),
+    "impact_factor": _probe(0, 0),
+    "impact_factor_moment": _probe(1, 1),
 }
-"""The per-realisation outputs :func:`track_outputs` gives per track model (the store
-creates their arrays up front, so each chunk's checksum covers a fixed set)."""
+"""How each output name is computed from the per-realisation summaries (R, n_w) and the
+track statistics (R, n_track_stats): the largest rail displacement under any wheel, a
+support or rail-moment column, a probe's maximum (the bridge's mid-span deflection and
+moment, probes 0 and 1), or a probe over the static maximum of the same loads."""
 
 
 def track_outputs(plan: CasePlan, summaries: dict[str, np.ndarray],
                   track_stats: np.ndarray) -> dict[str, np.ndarray]:
-    """CONTRACT ``outputs`` (R,) per track model (see the module docstring)."""
+    """The per-realisation outputs (R,) the track declares (``plan.outputs``)."""
     out: dict[str, np.ndarray] = {}
-    rail = summaries.get("rail_max")
-    if plan.track_model in ("beam-fd", "fe-discrete") and rail is not None:
-        out["rail_displacement_max"] = (np.max(rail, axis=1) if rail.size
-                                        else np.zeros(rail.shape[0]))
-    if plan.track_model == "fe-discrete":
-        out["pad_force_max"] = track_stats[:, fixed_mesh.PAD_MAX]
-        out["ballast_force_max"] = track_stats[:, fixed_mesh.BALLAST_MAX]
-        out["rail_moment_max"] = track_stats[:, fixed_mesh.RAIL_MOMENT_MAX]
-    if plan.track_model == "bridge":
-        base = fixed_mesh.N_TRACK_STATS_BASE
-        w, m = track_stats[:, base], track_stats[:, base + 1]
-        out["bridge_deflection_max"] = w
-        out["bridge_moment_max"] = m
-        out["impact_factor"] = w / plan.static_max[0]
-        out["impact_factor_moment"] = m / plan.static_max[1]
+    for name in plan.outputs:
+        value = OUTPUT_VALUES[name](plan, summaries, track_stats)
+        if value is not None:
+            out[name] = value
     return out

@@ -16,7 +16,7 @@ def predict_case(case: Case) -> Prediction | None:
     """Linearised-Hertz prediction of a case; ``None`` on a smooth track (no excitation) and
     on the fixed-mesh tracks (fe-discrete, bridge: no frequency-domain model of a vehicle
     moving over a fixed mesh in this version; the time domain runs them)."""
-    if case.psd is None or hasattr(case.system.track, "fixed_mesh"):
+    if case.psd is None or case.system.track.RECEPTANCE == "none":
         return None
     return predict(case.system, case.psd, exceedance=case.exceedance)
 

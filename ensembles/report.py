@@ -475,8 +475,7 @@ def _bridge_section(campaign, reads: list[dict], out: Path, figures) -> list[str
     from analysis.oracles import en1991_phi_double_prime, en1991_phi_prime
 
     pos = [i for i, c in enumerate(campaign.cases)
-           if getattr(c.system.track, "model", "") == "bridge"
-           and "impact_factor" in _stable_outputs(reads[i])
+           if "impact_factor" in _stable_outputs(reads[i])
            and _stable_outputs(reads[i])["impact_factor"].size]
     if not pos:
         return []

@@ -61,7 +61,6 @@ TOP_LEVEL = set(SECTIONS) | {"vehicle", "train", "track", "defect", "sweep"}
 SWEEPABLE = ("vehicle", "track", "contact", "irregularity", "run", "ensemble", "record",
              "defect")
 INTEGRATORS = ("rk4", "zhai")
-INTEGER_TRACK_KEYS = ("nodes", "elements", "elements_per_bay")
 DEFECT_KEYS = {"wheel-flat": {"kind": str, "wheel": int, "length": NUMBER, "depth": NUMBER,
                               "radius": NUMBER, "phase": (str, int, float)},
                "dipped-joint": {"kind": str, "position": (str, int, float), "slope": NUMBER,
@@ -313,10 +312,8 @@ def _track(raw: dict):
         if key not in params:
             raise CampaignError(f"track.{key}", value,
                                 f"model or a parameter of track {model!r}: {sorted(params)}")
-        default = params[key].value
-        expected = (bool if isinstance(default, bool) else str if isinstance(default, str)
-                    else int if key in INTEGER_TRACK_KEYS else NUMBER)
-        _check_type(f"track.{key}", value, expected)
+        kind = track_class(model).parameter_type(key)
+        _check_type(f"track.{key}", value, NUMBER if kind is float else kind)
     try:
         return make_track(model, **table)
     except ModelError as exc:
@@ -341,7 +338,7 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
     defects = _defects(raw.get("defect", []))
     train = _train(raw)
     track = _track(raw)
-    if defects.flats and hasattr(track, "bay"):
+    if defects.flats and "wheel-flat" in track.DEFECTS:
         for f in defects.flats:
             if isinstance(f.phase, float) and not 0.0 <= f.phase < track.bay:
                 raise CampaignError("defect.phase", f.phase,

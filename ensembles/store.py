@@ -570,6 +570,9 @@ def read_case(path: str | Path, case_pos: int) -> dict[str, Any]:
     hist = hist[np.isfinite(hist).any(axis=(1, 2))]  # padding rows of cases keeping fewer
     outputs = {name: group[name][case_pos, :size][ok] for name in group.array_keys()
                if name in OUTPUT_UNITS and name != "contact_force_peak"}
+    # an output of another case's track (a campaign sweeping track.model) was never
+    # written here: all fill values
+    outputs = {k: v for k, v in outputs.items() if not (v.size and np.all(np.isnan(v)))}
     secs = group["chunks/seconds"][case_pos, :K]
     timing = {p: float(np.sum(secs[done, i])) for i, p in enumerate(PHASES)}
     predicted = json.loads(attrs["predicted"]).get(str(index))

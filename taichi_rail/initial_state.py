@@ -211,22 +211,9 @@ def vehicle_arrays(vm) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 def track_gravity_load(system: System) -> np.ndarray | None:
-    """The track's own-weight load [N] per track DOF (n_t,), or ``None`` for ``M_t g``.
-
-    ``beam-fd``: the own weight ``mu g`` per metre of the (infinite) beam is a uniform load
-    whose exact static response is the uniform offset ``mu g / kappa`` everywhere. The
-    transmitting boundary rows model the semi-infinite beam outside the grid, which carries
-    its own weight too, so the nodal load is ``K_s 1 mu g / kappa`` (``K_s`` the static
-    stiffness): ``mu h g`` at every interior node (the nodal weight), and at the two end rows
-    whatever keeps the offset uniform. Without wheels the beam then rests at exactly
-    ``mu g / kappa``; with them the wheels' bowl adds to that offset.
-    """
-    from .tracks import BeamFDTrack
-
-    track = system.track
-    if isinstance(track, BeamFDTrack):
-        return track.static_stiffness() @ np.full(track.nodes, track.mu * GRAVITY / track.kappa)
-    return None
+    """The co-moving track's own-weight load [N] per DOF (n_t,), or ``None`` for ``M_t g``
+    (:meth:`~taichi_rail.tracks.base.TrackModel.gravity_load`)."""
+    return system.track.gravity_load()
 
 
 def build_model(system: System | LinearSystem, *, linear: bool | None = None,

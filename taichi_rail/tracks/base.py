@@ -13,8 +13,8 @@ at wheel ``j`` (downward positive, response ``e^{i omega t}``), follows from the
 from __future__ import annotations
 
 from abc import ABC
-from dataclasses import dataclass, fields
-from typing import ClassVar
+from dataclasses import dataclass, field, fields, is_dataclass
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -28,6 +28,23 @@ class TrackParameter:
     value: float
     unit: str
     meaning: str
+
+
+def parameter(default: Any, unit: str, meaning: str) -> Any:
+    """A track field that is a campaign parameter: its default, unit and meaning, written
+    once, feed the dataclass, campaign parsing and ``presets`` (:attr:`TrackModel.PARAMETERS`)."""
+    return field(default=default, metadata={"unit": unit, "meaning": meaning})
+
+
+class _ParameterTable:
+    """``TrackModel.PARAMETERS``: the :class:`TrackParameter` of every field declared with
+    :func:`parameter`, by name, in field order."""
+
+    def __get__(self, obj, cls) -> dict[str, TrackParameter]:
+        if not is_dataclass(cls):
+            return {}
+        return {f.name: TrackParameter(f.default, f.metadata["unit"], f.metadata["meaning"])
+                for f in fields(cls) if "unit" in f.metadata}
 
 
 @dataclass(frozen=True)
@@ -71,18 +88,60 @@ class TrackMatrices:
         return S
 
 
+@dataclass(frozen=True)
+class DefectSites:
+    """Where a track puts a case's defects (fixed-mesh tracks with sleepers).
+
+    Attributes
+    ----------
+    flat_origin: track position [m] of the sleeper the wheel-flat phases are measured from,
+        or ``None``. joint_origin: the same for dipped-joint positions, or ``None``.
+    record_end: track position [m] of wheel ``record_wheel`` at which recording ends (just
+        before a flat's second impact), or ``None`` (record to the end of the run).
+    """
+
+    flat_origin: float | None = None
+    joint_origin: float | None = None
+    record_end: float | None = None
+    record_wheel: int = 0
+
+
 class TrackModel(ABC):
-    """Base class of track descriptions.
+    """Base class of track descriptions: everything a case needs from its track.
 
     Subclasses are frozen dataclasses whose fields are the campaign's ``[track]`` keys
     (SI units) and set ``model`` (the campaign name), ``source`` and ``PARAMETERS`` (defaults
-    with units, printed by ``presets``). Those with
-    co-moving DOFs implement :meth:`matrices`.
+    with units, printed by ``presets``). A track is one of two kinds:
+
+    * **co-moving** (its DOFs travel with the vehicle): implements :meth:`matrices`; the
+      frequency domain predicts it from those matrices (or from a closed form named by
+      :attr:`RECEPTANCE`), and :meth:`gravity_load` may replace ``M_t g``;
+    * **fixed mesh** (the wheels move over it): implements :meth:`fixed_mesh`, and may place
+      the vehicle (:meth:`start_position`), check the run against the mesh
+      (:meth:`check_run`), put defects on it (:meth:`defect_sites`, :attr:`DEFECTS`) and give
+      the static reference of its impact factors (:meth:`static_reference`).
+
+    :attr:`OUTPUTS` names the per-realisation outputs a case records on the track (their
+    values come from ``ensembles.case_plan.track_outputs``). Nothing outside
+    ``taichi_rail.tracks`` branches on the track type: a new track is one module here,
+    registered in :data:`taichi_rail.tracks.TRACK_MODELS`.
     """
 
     model: ClassVar[str]
     source: ClassVar[str]
-    PARAMETERS: ClassVar[dict[str, TrackParameter]] = {}
+    PARAMETERS: ClassVar[dict[str, TrackParameter]] = _ParameterTable()
+    """Default, unit and meaning of every campaign parameter (from the fields)."""
+    OUTPUTS: ClassVar[tuple[str, ...]] = ()
+    """Per-realisation output names (``rail_displacement_max``, ``impact_factor``, ...)."""
+    DEFECTS: ClassVar[tuple[str, ...]] = ()
+    """Defect kinds the track runs (``wheel-flat``, ``dipped-joint``, ``hung-sleeper``)."""
+    RECEPTANCE: ClassVar[str] = "matrices"
+    """How the frequency domain gets the receptance at the contact points: ``"matrices"``
+    (from :meth:`matrices`), ``"infinite-beam"`` (the closed form of the infinite beam on a
+    Kelvin foundation, ``analysis.receptance``; the matrices stay selectable), or ``"none"``
+    (no frequency-domain model: fixed meshes in this version)."""
+    BANDED: ClassVar[bool] = False
+    """Whether :meth:`matrices` are banded and large (banded solves in the frequency domain)."""
 
     @classmethod
     def from_parameters(cls, **values) -> TrackModel:
@@ -92,6 +151,14 @@ class TrackModel(ABC):
             raise ModelError(f"track.{unknown[0]}", values[unknown[0]],
                              f"a parameter of track {cls.model!r}: {sorted(cls.PARAMETERS)}")
         return cls(**values)
+
+    @classmethod
+    def parameter_type(cls, name: str) -> type:
+        """The campaign type of parameter ``name``: ``bool``, ``str``, ``int`` (counts such
+        as ``nodes``) or ``float``, from the field's annotation."""
+        annotation = {f.name: f.type for f in fields(cls)}[name]
+        annotation = annotation if isinstance(annotation, str) else annotation.__name__
+        return {"bool": bool, "str": str, "int": int}.get(annotation, float)
 
     def parameters(self) -> dict[str, float]:
         """Current parameter values (SI)."""
@@ -107,6 +174,58 @@ class TrackModel(ABC):
         speed ``speed`` [m/s] (tracks in convected coordinates have speed-dependent terms)."""
         raise ModelError("track.model", self.model,
                          "a track with co-moving degrees of freedom (rigid, discrete-masses)")
+
+    def gravity_load(self) -> np.ndarray | None:
+        """Own-weight load [N] per co-moving track DOF (n_t,), or ``None`` for ``M_t g``."""
+        return None
+
+    @property
+    def has_fixed_mesh(self) -> bool:
+        """Whether the wheels move over a fixed mesh (see :meth:`fixed_mesh`)."""
+        return type(self).fixed_mesh is not TrackModel.fixed_mesh
+
+    def fixed_mesh(self):
+        """The :class:`~taichi_rail.tracks.mesh.FixedMesh` the wheels move over (fixed-mesh
+        tracks only)."""
+        raise ModelError("track.model", self.model, "a track on a fixed mesh")
+
+    def check_defects(self, kinds: tuple[str, ...]) -> None:
+        """Refuse defect kinds the track does not run (``defect.kind`` named)."""
+        for kind in kinds:
+            if kind not in self.DEFECTS:
+                raise ModelError("defect.kind", kind, f"defects on a track that runs them "
+                                 f"({_tracks_running(kind)}) in this version")
+
+    def start_position(self, wheel_x: np.ndarray, warmup: float, distance: float,
+                       hung: bool) -> float:
+        """The leading wheel's track coordinate [m] at ``t = 0`` on a fixed mesh for wheels
+        at ``wheel_x`` [m] (leading at 0), ``warmup`` and ``distance`` [m] of the run, and
+        whether it has hung sleepers. Default: ``warmup`` before the mesh's origin."""
+        return -float(warmup)
+
+    def check_run(self, mesh, wheel_x: np.ndarray, x_lead0: float, warmup: float,
+                  distance: float) -> None:
+        """Refuse a run the mesh cannot carry (``ModelError`` naming ``run.*``); default:
+        every run."""
+        return None
+
+    def defect_sites(self, wheel_x: np.ndarray, x_lead0: float, warmup: float,
+                     distance: float, defects) -> DefectSites:
+        """Where the case's defects sit (:class:`DefectSites`); ``defects`` has ``flats``,
+        ``joints``, ``hung`` (``ensembles.case_plan.Defects``). Default: none."""
+        return DefectSites()
+
+    def static_reference(self, mesh, wheel_x: np.ndarray, loads: np.ndarray
+                         ) -> tuple[float, float] | None:
+        """The static maxima its impact factors divide by, or ``None``."""
+        return None
+
+
+def _tracks_running(kind: str) -> str:
+    from . import TRACK_MODELS
+
+    names = [name for name, cls in TRACK_MODELS.items() if kind in cls.DEFECTS]
+    return ", ".join(names) or "none"
 
 
 def receptance_from_matrices(mats: TrackMatrices, omega: np.ndarray) -> np.ndarray:

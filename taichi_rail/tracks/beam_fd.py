@@ -30,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ModelError, check_positive
-from .base import TrackMatrices, TrackModel, TrackParameter
+from ..vehicles import GRAVITY
+from .base import TrackMatrices, TrackModel, parameter
 
 
 @dataclass(frozen=True)
@@ -44,23 +45,18 @@ class BeamFDTrack(TrackModel):
     nodes: node count (SPEC §5.3: 20 m / 201 nodes; 40 m / 401 nodes at >= 250 m/s).
     """
 
-    EI: float = 4.5e6
-    mu: float = 119.0
-    kappa: float = 4.0e7
-    gamma: float = 1.2e5
-    length: float = 20.0
-    nodes: int = 201
+    EI: float = parameter(4.5e6, "N m^2", "rail bending stiffness")
+    mu: float = parameter(119.0, "kg/m", "track mass per length")
+    kappa: float = parameter(4.0e7, "N/m^2", "foundation stiffness per length")
+    gamma: float = parameter(1.2e5, "N s/m^2", "foundation damping per length")
+    length: float = parameter(20.0, "m", "finite-difference beam length")
+    nodes: int = parameter(201, "-", "finite-difference node count")
 
     model = "beam-fd"
+    OUTPUTS = ("rail_displacement_max",)
+    RECEPTANCE = "infinite-beam"
+    BANDED = True
     source = "Hegarty 2007 Ch. 5, Table 3.2 (EI erratum: 4.5e6 N m^2, SPEC §5.3)"
-    PARAMETERS = {
-        "EI": TrackParameter(4.5e6, "N m^2", "rail bending stiffness"),
-        "mu": TrackParameter(119.0, "kg/m", "track mass per length"),
-        "kappa": TrackParameter(4.0e7, "N/m^2", "foundation stiffness per length"),
-        "gamma": TrackParameter(1.2e5, "N s/m^2", "foundation damping per length"),
-        "length": TrackParameter(20.0, "m", "finite-difference beam length"),
-        "nodes": TrackParameter(201, "-", "finite-difference node count"),
-    }
 
     def __post_init__(self) -> None:
         check_positive("track.EI", self.EI, "N m^2")
@@ -160,3 +156,16 @@ class BeamFDTrack(TrackModel):
             first[j] = i
         labels = tuple(f"beam.u[{k}]" for k in range(n))
         return TrackMatrices(M, C, K, first, labels, contact_weights=S)
+
+    def gravity_load(self) -> np.ndarray:
+        """The own-weight load [N] per node (nodes,).
+
+        The own weight ``mu g`` per metre of the (infinite) beam is a uniform load whose
+        exact static response is the uniform offset ``mu g / kappa`` everywhere. The
+        transmitting boundary rows model the semi-infinite beam outside the grid, which
+        carries its own weight too, so the nodal load is ``K_s 1 mu g / kappa`` (``K_s`` the
+        static stiffness): ``mu h g`` at every interior node (the nodal weight), and at the
+        two end rows whatever keeps the offset uniform. Without wheels the beam then rests
+        at exactly ``mu g / kappa``; with them the wheels' bowl adds to that offset.
+        """
+        return self.static_stiffness() @ np.full(self.nodes, self.mu * GRAVITY / self.kappa)

@@ -27,7 +27,7 @@ import numpy as np
 from scipy import linalg, optimize
 
 from ..errors import ModelError, check_positive
-from .base import TrackModel, TrackParameter
+from .base import TrackModel, parameter
 from .mesh import FixedMesh, hermite_coefficients, hermite_element
 
 
@@ -64,42 +64,27 @@ class BridgeTrack(TrackModel):
     k_pad, k_ballast [N/m], m_sleeper [kg]: 4.0e8, 6.32e7, 250 (undamped, §7.4).
     """
 
-    span: float = 10.0
-    E: float = 210e9
-    I: float = 0.014
-    mu: float = 1.2e4
-    elements: int = 24
-    damping_ratio: float = 0.0
-    with_track: bool = False
-    approach: float = 9.2
-    bay: float = 0.6
-    rail_EI: float = 2.07e11 * 2.35e-5
-    rail_mu: float = 56.0
-    k_pad: float = 4.0e8
-    k_ballast: float = 6.32e7
-    m_sleeper: float = 250.0
+    span: float = parameter(10.0, "m", "bridge span (simply supported)")
+    E: float = parameter(210e9, "Pa", "Young's modulus")
+    I: float = parameter(0.014, "m^4", "second moment of area")
+    mu: float = parameter(1.2e4, "kg/m", "mass per length")
+    elements: int = parameter(24, "-", "number of Euler beam elements")
+    damping_ratio: float = parameter(0.0, "-", "Rayleigh damping ratio in modes 1 and 2")
+    with_track: bool = parameter(False, "-", "the track on the bridge (thesis §7.4)")
+    approach: float = parameter(9.2, "m", "rail past each abutment (with_track)")
+    bay: float = parameter(0.6, "m", "sleeper spacing (with_track)")
+    rail_EI: float = parameter(2.07e11 * 2.35e-5, "N m^2", "rail bending stiffness (with_track)")
+    rail_mu: float = parameter(56.0, "kg/m", "rail mass per length (with_track)")
+    k_pad: float = parameter(4.0e8, "N/m", "rail pad stiffness (with_track)")
+    k_ballast: float = parameter(6.32e7, "N/m", "ballast stiffness per sleeper (with_track)")
+    m_sleeper: float = parameter(250.0, "kg", "sleeper mass (with_track)")
 
     model = "bridge"
+    OUTPUTS = ("bridge_deflection_max", "bridge_moment_max", "impact_factor",
+               "impact_factor_moment")
+    RECEPTANCE = "none"
     source = ("Hegarty 2007 Ch. 7, Table 7.1 (short span; 35 m: I 0.514, 70 m: I 3.214 m^4), "
               "SPEC §5.5")
-    PARAMETERS = {
-        "span": TrackParameter(10.0, "m", "bridge span (simply supported)"),
-        "E": TrackParameter(210e9, "Pa", "Young's modulus"),
-        "I": TrackParameter(0.014, "m^4", "second moment of area"),
-        "mu": TrackParameter(1.2e4, "kg/m", "mass per length"),
-        "elements": TrackParameter(24, "-", "number of Euler beam elements"),
-        "damping_ratio": TrackParameter(0.0, "-", "Rayleigh damping ratio in modes 1 and 2"),
-        "with_track": TrackParameter(False, "-", "the track on the bridge (thesis §7.4)"),
-        "approach": TrackParameter(9.2, "m", "rail past each abutment (with_track)"),
-        "bay": TrackParameter(0.6, "m", "sleeper spacing (with_track)"),
-        "rail_EI": TrackParameter(2.07e11 * 2.35e-5, "N m^2", "rail bending stiffness "
-                                  "(with_track)"),
-        "rail_mu": TrackParameter(56.0, "kg/m", "rail mass per length (with_track)"),
-        "k_pad": TrackParameter(4.0e8, "N/m", "rail pad stiffness (with_track)"),
-        "k_ballast": TrackParameter(6.32e7, "N/m", "ballast stiffness per sleeper "
-                                    "(with_track)"),
-        "m_sleeper": TrackParameter(250.0, "kg", "sleeper mass (with_track)"),
-    }
 
     def __post_init__(self) -> None:
         check_positive("track.span", self.span, "m")
@@ -485,3 +470,37 @@ class BridgeTrack(TrackModel):
         dw, ww = self.midspan_weights()
         dm, wm = self.midspan_moment_weights()
         return MovingForceResponse(t, U[:, dw] @ ww, U[:, dm] @ wm)
+
+    # ------------------------------------------------------------------ runs on the mesh
+    def check_run(self, mesh, wheel_x: np.ndarray, x_lead0: float, warmup: float,
+                  distance: float) -> None:
+        """With the track on the bridge the wheels stay on the rail: its free ends over
+        rigid ground are a step of the loaded rail's deflection (a wheel rolling off one
+        meets a 1-2 mm wall)."""
+        if not self.with_track:
+            return
+        rear = float(np.min(wheel_x))
+        if x_lead0 + rear < mesh.x_start:
+            raise ModelError("run.warmup", warmup,
+                             f"<= {-mesh.x_start + rear:.4g} m with the track on the "
+                             f"bridge (the rear wheel starts on the rail, which begins "
+                             f"{-mesh.x_start:g} m before the deck; lengthen track.approach)")
+        if x_lead0 + distance > mesh.x_start + mesh.length:
+            raise ModelError("run.distance", distance,
+                             f"<= {mesh.x_start + mesh.length - x_lead0:.4g} m with the track "
+                             "on the bridge (the leading wheel must stay on the rail; "
+                             "lengthen track.approach)")
+
+    def static_reference(self, mesh, wheel_x: np.ndarray, loads: np.ndarray
+                         ) -> tuple[float, float]:
+        """The maximum static mid-span deflection [m] and moment [N m] of the axle loads
+        ``loads`` [N] at ``wheel_x`` [m] over all positions: of this beam, or with the
+        track on the bridge of the same rail-sleeper-bridge mesh (the rail spreads the
+        load)."""
+        if self.with_track:
+            from .track_on_bridge import static_probe_max
+
+            return (static_probe_max(mesh, 0, wheel_x, loads),
+                    static_probe_max(mesh, 1, wheel_x, loads))
+        return (self.static_midspan_max(wheel_x, loads),
+                self.static_midspan_moment_max(wheel_x, loads))

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import check_positive
-from .base import TrackMatrices, TrackModel, TrackParameter
+from .base import TrackMatrices, TrackModel, parameter
 
 
 @dataclass(frozen=True)
@@ -21,17 +21,12 @@ class DiscreteMassTrack(TrackModel):
     m_g: track mass per wheel [kg]. k_g: stiffness [N/m]. c_g: damping [N s/m].
     """
 
-    m_g: float = 119.0
-    k_g: float = 5.0e7
-    c_g: float = 2.0e5
+    m_g: float = parameter(119.0, "kg", "track mass per wheel")
+    k_g: float = parameter(5.0e7, "N/m", "track stiffness per wheel")
+    c_g: float = parameter(2.0e5, "N s/m", "track damping per wheel")
 
     model = "discrete-masses"
     source = "Hegarty 2007 Table 4.1 (labels of k_g and c_g swapped back, SPEC §5.2)"
-    PARAMETERS = {
-        "m_g": TrackParameter(119.0, "kg", "track mass per wheel"),
-        "k_g": TrackParameter(5.0e7, "N/m", "track stiffness per wheel"),
-        "c_g": TrackParameter(2.0e5, "N s/m", "track damping per wheel"),
-    }
 
     def __post_init__(self) -> None:
         check_positive("track.m_g", self.m_g, "kg")

@@ -75,7 +75,7 @@ import scipy.linalg
 from ..errors import ModelError, check_positive
 from ..supports import active_supports, support_element_forces
 from ..vehicles import GRAVITY
-from .base import TrackModel, TrackParameter
+from .base import DefectSites, TrackModel, parameter
 from .mesh import FixedMesh, polynomial_coefficients
 
 MASS_MODELS = ("timoshenko", "eq-6.4")
@@ -301,54 +301,37 @@ class FEDiscreteTrack(TrackModel):
     mass_model: ``"timoshenko"`` or ``"eq-6.4"`` (see the module notes).
     """
 
-    k_pad: float = 2.8e8
-    c_pad: float = 3.0e4
-    m_sleeper: float = 250.0
-    k_ballast: float = 4.66e7
-    c_ballast: float = 4.0e4
-    bay: float = 0.6
-    length: float = 42.0
-    elements_per_bay: int = 2
-    lift_off: bool = False
-    E: float = 2.07e11
-    G: float = 81.0e9
-    area: float = 7.17e-3
-    I: float = 2.35e-5
-    shear_coefficient: float = 0.34
-    rho: float = 7810.0
-    mu: float = 56.0
-    record_margin: float = 15.0
-    mass_model: str = "timoshenko"
-    moving_window: bool = False
+    k_pad: float = parameter(2.8e8, "N/m", "rail pad stiffness")
+    c_pad: float = parameter(3.0e4, "N s/m", "rail pad damping")
+    m_sleeper: float = parameter(250.0, "kg", "sleeper mass per rail")
+    k_ballast: float = parameter(4.66e7, "N/m", "ballast stiffness per sleeper")
+    c_ballast: float = parameter(4.0e4, "N s/m", "ballast damping per sleeper")
+    bay: float = parameter(0.6, "m", "sleeper spacing")
+    length: float = parameter(42.0, "m", "rail length (whole number of bays)")
+    elements_per_bay: int = parameter(2, "-", "Timoshenko elements per sleeper bay")
+    lift_off: bool = parameter(False, "-", "pads and ballast carry no tension")
+    E: float = parameter(2.07e11, "N/m^2", "rail Young's modulus")
+    G: float = parameter(81.0e9, "N/m^2", "rail shear modulus")
+    area: float = parameter(7.17e-3, "m^2", "rail cross-section area")
+    I: float = parameter(2.35e-5, "m^4", "rail second moment of area")
+    shear_coefficient: float = parameter(0.34, "-", "Timoshenko shear coefficient")
+    rho: float = parameter(7810.0, "kg/m^3", "rail density (rotary inertia)")
+    mu: float = parameter(56.0, "kg/m", "rail mass per length")
+    record_margin: float = parameter(15.0, "m", "no recording closer to a rail end")
+    mass_model: str = parameter("timoshenko", "-",
+                                "rail element mass: 'timoshenko' (consistent with the "
+                                "stiffness) or 'eq-6.4' (thesis, Hermite interpolation)")
+    moving_window: bool = parameter(False, "-",
+                                    "the mesh follows the vehicle by whole bays (long "
+                                    "runs; the vehicle stays mid-window)")
 
     model = "fe-discrete"
+    OUTPUTS = ("rail_displacement_max", "pad_force_max", "ballast_force_max",
+               "rail_moment_max")
+    DEFECTS = ("wheel-flat", "dipped-joint", "hung-sleeper")
+    RECEPTANCE = "none"
     source = ("Hegarty 2007 Ch. 6, eq 6.2-6.4 (rotary-inertia erratum: -36, not -12), "
               "Table 6.1 (CEN 56 E 1 rail)")
-    PARAMETERS = {
-        "k_pad": TrackParameter(2.8e8, "N/m", "rail pad stiffness"),
-        "c_pad": TrackParameter(3.0e4, "N s/m", "rail pad damping"),
-        "m_sleeper": TrackParameter(250.0, "kg", "sleeper mass per rail"),
-        "k_ballast": TrackParameter(4.66e7, "N/m", "ballast stiffness per sleeper"),
-        "c_ballast": TrackParameter(4.0e4, "N s/m", "ballast damping per sleeper"),
-        "bay": TrackParameter(0.6, "m", "sleeper spacing"),
-        "length": TrackParameter(42.0, "m", "rail length (whole number of bays)"),
-        "elements_per_bay": TrackParameter(2, "-", "Timoshenko elements per sleeper bay"),
-        "lift_off": TrackParameter(False, "-", "pads and ballast carry no tension"),
-        "E": TrackParameter(2.07e11, "N/m^2", "rail Young's modulus"),
-        "G": TrackParameter(81.0e9, "N/m^2", "rail shear modulus"),
-        "area": TrackParameter(7.17e-3, "m^2", "rail cross-section area"),
-        "I": TrackParameter(2.35e-5, "m^4", "rail second moment of area"),
-        "shear_coefficient": TrackParameter(0.34, "-", "Timoshenko shear coefficient"),
-        "rho": TrackParameter(7810.0, "kg/m^3", "rail density (rotary inertia)"),
-        "mu": TrackParameter(56.0, "kg/m", "rail mass per length"),
-        "record_margin": TrackParameter(15.0, "m", "no recording closer to a rail end"),
-        "mass_model": TrackParameter("timoshenko", "-",
-                                     "rail element mass: 'timoshenko' (consistent with the "
-                                     "stiffness) or 'eq-6.4' (thesis, Hermite interpolation)"),
-        "moving_window": TrackParameter(False, "-",
-                                        "the mesh follows the vehicle by whole bays (long "
-                                        "runs; the vehicle stays mid-window)"),
-    }
 
     def __post_init__(self) -> None:
         for key, unit, zero in (("k_pad", "N/m", False), ("c_pad", "N s/m", True),
@@ -794,3 +777,72 @@ class FEDiscreteTrack(TrackModel):
             raise ModelError("track.ballast_scale", asm.ballast_scale.tolist(),
                              "a support that holds the rail (the stiffness is singular)"
                              ) from exc
+
+    # ------------------------------------------------------------------ runs on the mesh
+    def start_position(self, wheel_x: np.ndarray, warmup: float, distance: float,
+                       hung: bool) -> float:
+        """The leading wheel's track coordinate [m] at ``t = 0``.
+
+        Fixed rail: recording starts when the **rear wheel reaches** ``record_margin``, so
+        the leading wheel starts at ``record_margin - warmup - wheel_x.min()``; ``warmup``
+        must leave the rear wheel on the rail and the leading wheel must stay within
+        ``length - record_margin``. Moving window: the vehicle rides mid-window, its rear
+        wheel at least ``record_margin`` from the window's start (hung sleepers refused:
+        the supports do not move with the mesh in this version)."""
+        rear = float(np.min(wheel_x))
+        lo, hi = self.recording_window
+        if self.moving_window:
+            if hung:
+                raise ModelError("defect.kind", "hung-sleeper",
+                                 "no hung sleepers on a moving window (its supports do not "
+                                 "move with the mesh in this version)")
+            x_lead0 = max(0.5 * (self.length - rear), lo - rear)
+            if x_lead0 + self.bay > hi:
+                raise ModelError("track.length", self.length,
+                                 f">= {2 * lo - rear + self.bay:g} m for a moving window "
+                                 "with this vehicle (record_margin each side)")
+            return x_lead0
+        x_lead0 = lo - rear - warmup
+        if x_lead0 + rear < 0.0:
+            raise ModelError("run.warmup", warmup,
+                             f"<= record_margin = {lo:g} m on fe-discrete (recording starts "
+                             "when the rear wheel reaches record_margin; the wheels start "
+                             "on the rail)")
+        if x_lead0 + distance > hi + 1e-9:
+            raise ModelError("run.distance", distance,
+                             f"<= {hi - x_lead0:.6g} m on this fe-discrete track (the leading "
+                             f"wheel must stay within length - record_margin = {hi:g} m)")
+        return x_lead0
+
+    def defect_sites(self, wheel_x: np.ndarray, x_lead0: float, warmup: float,
+                     distance: float, defects) -> DefectSites:
+        """Wheel flat: the first impact falls ``phase`` past sleeper ``k0``, the first
+        sleeper at least half a bay ahead of the flatted wheel when recording starts, and
+        recording ends just before the second impact (one circumference later). Dipped
+        joint: positions are measured from the sleeper nearest mid-track."""
+        n_sx = self.n_sleepers + (int(distance / self.bay) + 2 if self.moving_window else 0)
+        sx = self.bay * (0.5 + np.arange(n_sx))  # track coordinates (= mesh at t = 0)
+        flat_origin = joint_origin = record_end = None
+        wheel = 0
+        if defects.flats:
+            flat = defects.flats[0].flat
+            wheel = flat.wheel
+            for spec in defects.flats:
+                if not 0 <= spec.flat.wheel < len(wheel_x):
+                    raise ModelError("defect.wheel", spec.flat.wheel,
+                                     f"a wheel index < {len(wheel_x)}")
+            at_start = x_lead0 + warmup + wheel_x[wheel]
+            k0 = int(np.searchsorted(sx, at_start + 0.5 * self.bay))
+            if k0 >= sx.size:
+                raise ModelError("run.warmup", warmup, "a run whose flatted wheel meets a "
+                                 "sleeper inside the recording window")
+            flat_origin = float(sx[k0])
+            record_end = flat_origin + flat.circumference - 0.05
+            last = flat_origin + self.bay + flat.length
+            if x_lead0 + wheel_x[wheel] + distance < last:
+                raise ModelError("run.distance", distance,
+                                 f">= {last - x_lead0 - wheel_x[wheel]:.4g} m (the flatted "
+                                 "wheel must pass its first impact in any phase)")
+        if defects.joints:
+            joint_origin = float(sx[np.argmin(np.abs(sx - 0.5 * self.length))])
+        return DefectSites(flat_origin, joint_origin, record_end, wheel)

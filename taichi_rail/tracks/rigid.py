@@ -15,7 +15,6 @@ class RigidTrack(TrackModel):
 
     model = "rigid"
     source = "SPEC §5.1"
-    PARAMETERS = {}
 
     def matrices(self, wheel_x: np.ndarray, speed: float = 0.0) -> TrackMatrices:
         n_w = np.asarray(wheel_x).size
