@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from taichi_rail import fixed_mesh
-from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
+from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat, grid_phase, sample_phase
 from taichi_rail.errors import ModelError
 from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
 from taichi_rail.integrators import DEFAULT_SAFETY, check_dt_against, system_step_bound
@@ -241,9 +241,9 @@ def _time_step(run, bound: float) -> float:
 
 def _phase(mode: float | str, r: int, size: int, bay: float, rng: np.random.Generator) -> float:
     if mode == "uniform":
-        return float(rng.uniform(0.0, bay))
+        return float(sample_phase(rng, bay))
     if mode == "grid":
-        return bay * r / size
+        return grid_phase(bay, r, size)
     return float(mode)
 
 

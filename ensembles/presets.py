@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from taichi_rail.excitation import CLASSED_PSDS, GERMAN_AV, make_psd
-from taichi_rail.tracks import PLANNED_TRACK_MODELS, TRACK_MODELS
+from taichi_rail.tracks import TRACK_MODELS
 from taichi_rail.vehicles import (
     MOVING_FORCE_PARAMETERS,
     VEHICLE_PRESETS,
@@ -47,8 +47,7 @@ def catalogue() -> dict:
                                   for c, e in entries.items()}}
     for name in GERMAN_AV:
         psds[name] = make_psd(name).describe()
-    return {"vehicles": vehicles, "tracks": tracks, "psds": psds,
-            "not_available": {"tracks": list(PLANNED_TRACK_MODELS)}}
+    return {"vehicles": vehicles, "tracks": tracks, "psds": psds}
 
 
 def format_catalogue(cat: dict) -> str:
@@ -76,6 +75,4 @@ def format_catalogue(cat: dict) -> str:
         else:
             lines.append(f"  {name:12s} band {band}; variance {p['variance']:.4g} m^2")
         lines.append(f"  {'':12s} {p['source']}")
-    missing = ", ".join(cat["not_available"]["tracks"])
-    lines.append(f"Not available in this version: tracks {missing}")
     return "\n".join(lines)

@@ -79,10 +79,10 @@ class Irregularity:
 
 @dataclass(frozen=True)
 class RunSettings:
-    """Time-domain settings: ``speed`` [m/s], ``distance`` travelled [m], ``warmup`` [m]
-    discarded before statistics, ``integrator`` ('rk4' | 'zhai'), ``dt`` [s] or 'auto'."""
+    """Time-domain settings: ``distance`` travelled [m], ``warmup`` [m] discarded before
+    statistics, ``integrator`` ('rk4' | 'zhai'), ``dt`` [s] or 'auto' (the speed is the
+    system's, ``Case.system.speed``)."""
 
-    speed: float
     distance: float
     warmup: float
     integrator: str = "rk4"
@@ -430,7 +430,7 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
         raise CampaignError(exc.key, exc.value, exc.allowed) from None
     return Case(index=index, sweep=sweep, system=system, psd=psd,
                 irregularity=Irregularity(generator, terms),
-                run=RunSettings(speed, distance, warmup, integrator, dt),
+                run=RunSettings(distance, warmup, integrator, dt),
                 ensemble=EnsembleSettings(size, chunk), exceedance=exceedance,
                 record=RecordSettings(histories, every), raw=raw, defects=defects)
 

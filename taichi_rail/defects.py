@@ -336,6 +336,11 @@ def phase_grid(bay: float, n: int) -> np.ndarray:
     return b * np.arange(k) / k
 
 
+def grid_phase(bay: float, k: int, n: int) -> float:
+    """Position ``k`` [m] of :func:`phase_grid` ``(bay, n)``: ``k · bay / n``."""
+    return check_positive("track.bay", bay, "m") * k / _check_index("n", n, minimum=1)
+
+
 def sample_phase(rng: np.random.Generator, bay: float,
                  size: int | tuple[int, ...] | None = None) -> np.ndarray | float:
     """Position(s) uniform in ``[0, bay)`` [m] within a sleeper bay, from ``rng``."""
@@ -344,5 +349,5 @@ def sample_phase(rng: np.random.Generator, bay: float,
 
 
 __all__ = ["DEFECT_KINDS", "DippedJoint", "HungSleepers", "WheelFlat", "ballast_scale",
-           "dipped_joint_profile", "dipped_joint_slope", "phase_grid", "sample_phase",
+           "dipped_joint_profile", "dipped_joint_slope", "grid_phase", "phase_grid", "sample_phase",
            "wheel_flat_depth", "wheel_flat_slope"]

@@ -35,10 +35,16 @@ from scipy.sparse import linalg as sparse_linalg
 
 from .contact import static_compression
 from .errors import ModelError
-from .initial_state import ROUNDOFF_FLOOR, hertz_force, hertz_slope, to_band, vehicle_arrays
+from .initial_state import (
+    hertz_force,
+    hertz_slope,
+    newton_converged,
+    to_band,
+    vehicle_arrays,
+)
 from .integrators import get_integrator, state_eigenvalues
 from .integrators import step_bound as damped_step_bound
-from .supports import active_supports
+from .supports import lift_off_active_set
 from .tracks.mesh import (  # noqa: F401 - re-exported: the engine's view of a track
     FixedMesh,
     hermite_coefficients,
@@ -342,23 +348,19 @@ def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
     inverse = np.asarray(inverse).reshape(-1)
     for g, row in enumerate(rows):
         members = np.flatnonzero(inverse == g)
-        pad_on = np.ones(m.n_s, dtype=bool)
-        bal_on = row > 0
-        for _ in range(2 * m.n_s + 2 if m.lift_off else 1):
-            Kt = m.support_stiffness(row, pad_on, bal_on)
-            lu = scipy.linalg.lu_factor(Kt)
+        def solve(pad_on, bal_on, row=row):
+            lu = scipy.linalg.lu_factor(m.support_stiffness(row, pad_on, bal_on))
             gravity = m.gravity.copy()  # a sleeper held by nothing is held at 0: no load
             gravity[m.support_dofs[~pad_on & ~(bal_on & (row > 0)), 1]] = 0.0
-            u_g = scipy.linalg.lu_solve(lu, gravity)
-            T = scipy.linalg.lu_solve(lu, S)
-            if not m.lift_off:
-                break
+            return scipy.linalg.lu_solve(lu, gravity), scipy.linalg.lu_solve(lu, S)
+
+        def compressions(state):
+            u_g, T = state
             u = u_g + T @ model.static_loads
             r, z = m.support_dofs[:, 0], m.support_dofs[:, 1]
-            new_pad, new_bal = active_supports(u[r] - u[z], u[z], row)
-            if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
-                break
-            pad_on, bal_on = new_pad, new_bal
+            return u[r] - u[z], u[z]
+
+        (u_g, T), _, _ = lift_off_active_set(solve, compressions, row, m.lift_off)
         r_g, F = S.T @ u_g, S.T @ T
         P, q = _contact_forces(model, xi0[members], r_g, F, tol, max_iter)
         y[members, :nv] = q
@@ -405,7 +407,7 @@ def _contact_forces(model: MeshEnsembleModel, xi: np.ndarray, r_g: np.ndarray, F
         rel = np.max(np.abs(step[:, :nv]), axis=1, initial=0.0) / scale
         relP = np.max(np.abs(step[:, nv:]), axis=1) / np.max(model.static_loads)
         rel = np.maximum(rel, relP)
-        done = (rel <= tol) | ((rel <= ROUNDOFF_FLOOR) & (rel >= 0.5 * previous[active]))
+        done = newton_converged(rel, previous[active], tol)
         if it == 0:
             done[:] = model.linear
         previous[active] = rel

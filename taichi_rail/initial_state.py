@@ -182,6 +182,14 @@ class EnsembleModel:
         return E
 
 
+def newton_converged(rel: np.ndarray, previous: np.ndarray, tol: float) -> np.ndarray:
+    """Which Newton iterations (R,) have converged, from their relative steps ``rel`` and
+    those of the iteration before: below ``tol``, or at the round-off floor of the solve
+    (below :data:`ROUNDOFF_FLOOR` and no longer halving: a large track has cond(J) ~ 1e7, so
+    steps stall near 1e-14 instead of shrinking quadratically)."""
+    return (rel <= tol) | ((rel <= ROUNDOFF_FLOOR) & (rel >= 0.5 * previous))
+
+
 def hertz_force(model, delta: np.ndarray) -> np.ndarray:
     """The contact law of ``model`` (``linear``, ``static_loads``, ``k_H``, ``delta_s``,
     ``c_H``; moving forces with ``prescribed``: the loads) at compressions ``delta``
@@ -332,9 +340,7 @@ def static_equilibrium(model: EnsembleModel, xi0: np.ndarray, *, tol: float = 1e
         step = np.linalg.solve(Jr, res[..., None])[..., 0]
         y[active] = ya - step
         rel = np.max(np.abs(step), axis=1) / np.maximum(np.max(np.abs(ya), axis=1), 1e-300)
-        # converged below ``tol``, or at the round-off floor of the solve (a large track has
-        # cond(J) ~ 1e7: steps stall near 1e-14 instead of shrinking quadratically)
-        done = (rel <= tol) | ((rel <= ROUNDOFF_FLOOR) & (rel >= 0.5 * previous[active]))
+        done = newton_converged(rel, previous[active], tol)
         previous[active] = rel
         active[np.flatnonzero(active)[done]] = False
         if not active.any():

@@ -12,7 +12,12 @@ The Taichi kernel (:class:`~taichi_rail.kernels.MeshTrackHook`) evaluates the sa
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
+
+from .errors import ModelError
 
 
 def support_element_forces(dp: np.ndarray, vp: np.ndarray, db: np.ndarray, vb: np.ndarray,
@@ -44,3 +49,36 @@ def active_supports(dp: np.ndarray, db: np.ndarray, ballast_scale: np.ndarray
     compressed ballast under supported sleepers."""
     scale = np.asarray(ballast_scale)
     return (dp > 0.0) | (scale <= 0), (db > 0.0) & (scale > 0)
+
+
+def lift_off_active_set(solve: Callable[[np.ndarray, np.ndarray], Any],
+                        compressions: Callable[[Any], tuple[np.ndarray, np.ndarray]],
+                        ballast_scale: np.ndarray, lift_off: bool) -> tuple[Any, np.ndarray,
+                                                                            np.ndarray]:
+    """The static state with the support elements that carry load (thesis §6.4.1).
+
+    Starting from every pad and the ballast of every supported sleeper, ``solve(pad_on,
+    bal_on)`` gives a state and ``compressions(state)`` its pad and ballast compressions
+    [m] (n_s,) each; with lift-off the elements in tension are dropped
+    (:func:`active_supports`) until the set repeats, at most ``2 n_s + 2`` solves; without,
+    one solve. Returns ``(state, pad_on, bal_on)``.
+
+    Raises
+    ------
+    ModelError
+        If the active set does not settle (``track.lift_off`` named).
+    """
+    scale = np.asarray(ballast_scale)
+    pad_on = np.ones(scale.size, dtype=bool)
+    bal_on = scale > 0
+    max_iter = 2 * scale.size + 2 if lift_off else 1
+    for _ in range(max_iter):
+        state = solve(pad_on, bal_on)
+        if not lift_off:
+            return state, pad_on, bal_on
+        new_pad, new_bal = active_supports(*compressions(state), scale)
+        if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
+            return state, pad_on, bal_on
+        pad_on, bal_on = new_pad, new_bal
+    raise ModelError("track.lift_off", True, "a static lift-off state that the active-set "
+                     f"iteration finds within {max_iter} iterations")

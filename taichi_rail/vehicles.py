@@ -527,7 +527,6 @@ def _bobo(name: str, m_c: float, I_c: float, m_b: float, I_b: float, m_w: float,
 
 
 P = PresetParameter
-_TWO_DOF_DOC = "2-DOF bogie-wheelset model (thesis Table 3.1; static load erratum of SPEC §4)"
 
 VEHICLE_PRESETS: dict[str, VehiclePreset] = {
     "loco-2dof": VehiclePreset(

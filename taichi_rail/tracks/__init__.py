@@ -16,22 +16,14 @@ TRACK_MODELS: dict[str, type[TrackModel]] = {
 }
 """Track models available in this version, by campaign ``track.model`` name."""
 
-PLANNED_TRACK_MODELS: tuple[str, ...] = ()
-"""Track models of the campaign contract not yet implemented in this version (none)."""
-
-
 def track_class(model: str) -> type[TrackModel]:
     """The track class of campaign name ``model``.
 
     Raises
     ------
     ModelError
-        For an unknown model, or one of the contract not available in this version.
+        For an unknown model.
     """
-    if model in PLANNED_TRACK_MODELS:
-        raise ModelError("track.model", model,
-                         f"one of {sorted(TRACK_MODELS)} (model {model!r} is not available "
-                         "in this version)")
     if model not in TRACK_MODELS:
         raise ModelError("track.model", model, f"one of {sorted(TRACK_MODELS)}")
     return TRACK_MODELS[model]

@@ -73,7 +73,7 @@ import numpy as np
 import scipy.linalg
 
 from ..errors import ModelError, check_positive
-from ..supports import active_supports, support_element_forces
+from ..supports import lift_off_active_set, support_element_forces
 from ..vehicles import GRAVITY
 from .base import DefectSites, TrackModel, parameter
 from .mesh import FixedMesh, polynomial_coefficients
@@ -733,23 +733,16 @@ class FEDiscreteTrack(TrackModel):
         if self_weight:
             base = self.assemble(bs)
             f = f + GRAVITY * base.M @ base.rigid_translation
-        pad_on = np.ones(self.n_sleepers, dtype=bool)
-        bal_on = bs > 0
-        max_iter = 2 * self.n_sleepers + 2 if self.lift_off else 1
-        for _ in range(max_iter):
+        def solve(pad_on, bal_on):
             asm = self.assemble(bs * bal_on, pad_on.astype(float))
-            u = self._solve(asm, f, pad_on | bal_on)
-            if not self.lift_off:
-                break
+            return asm, self._solve(asm, f, pad_on | bal_on)
+
+        def compressions(state):
+            u = state[1]
             r, s = lay.w_dofs[lay.sleeper_nodes], lay.sleeper_dofs
-            new_pad, new_bal = active_supports(u[r] - u[s], u[s], bs)
-            if np.array_equal(new_pad, pad_on) and np.array_equal(new_bal, bal_on):
-                break
-            pad_on, bal_on = new_pad, new_bal
-        else:
-            raise ModelError("track.lift_off", True,
-                             "a static lift-off state that the active-set iteration finds "
-                             f"within {max_iter} iterations")
+            return u[r] - u[s], u[s]
+
+        (asm, u), _, _ = lift_off_active_set(solve, compressions, bs, self.lift_off)
         pad, bal = self.support_forces(u, ballast_scale=asm.ballast_scale,
                                        pad_scale=asm.pad_scale)
         dofs, w = self.contact_weights(xs)
