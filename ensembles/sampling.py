@@ -3,8 +3,9 @@
 Realisation ``r`` of case ``c`` in a campaign with seed ``s`` draws everything from
 ``numpy.random.default_rng([s, c, r])`` (a SeedSequence over the entropy list), so its
 inputs do not depend on the chunk it runs in, the thread count, the backend or the
-scheduler. This version draws the irregularity phases (SPEC §3); defects add their
-parameters here later, after the phases, from the same generator.
+scheduler. This stream draws the irregularity phases (SPEC §3); defects draw from a stream
+of their own, ``[s, c, r, 7919]`` (:data:`ensembles.case_plan.DEFECT_STREAM`), so adding a
+defect never changes a profile.
 
 Profiles are evaluated on a uniform grid by :meth:`TrigSeries.evaluate_grid` (one inverse
 FFT per realisation, identical to the direct trig sum to round-off); so the campaign's

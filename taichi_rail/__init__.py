@@ -1,7 +1,10 @@
 """taichi-rail: ensemble solver for railway vehicle-track vertical dynamics.
 
-The solver layer: model descriptions (numpy), their assembled matrices and, in later
-versions, the Taichi kernels. Importing this package never imports Taichi.
+The solver layer. Model descriptions (vehicles, contact, excitation, defects, supports,
+tracks, the assembled system: numpy only) are apart from the engine that integrates them
+(backend, initial state, fixed meshes, integrators, the Taichi kernels, packs, records, the
+numpy reference); a description never imports the engine (docs/architecture.md). Importing
+this package never imports Taichi.
 """
 
 from .contact import DEFAULT_C_H, HertzContact, linear_hertz_stiffness

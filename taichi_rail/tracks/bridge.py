@@ -11,9 +11,9 @@ kg/m, 24 elements, f1 = 7.78 Hz); the 35 m and 70 m spans use I = 0.514 and 3.21
 §7.3 case study span 30 m, E 2.943e10, I 3.81, μ 3.4088e4 with 26 elements.
 
 Unlike the co-moving tracks, the bridge mesh is fixed in space, so :meth:`matrices` (the
-co-moving interface) is not provided; the time-domain kernel uses :meth:`fe_matrices` and
-:meth:`shape_functions` at each wheel position. The optional track on the bridge (§7.4) is
-not in this version (``with_track=True`` is refused).
+co-moving interface) is not provided; the track describes itself to the integrators by
+:meth:`fixed_mesh`. With ``with_track=True`` the rail, pads, sleepers and ballast of §7.4 lie
+on the beam as one fixed mesh (:mod:`~taichi_rail.tracks.track_on_bridge`).
 
 Impact factor (SPEC §5.5): max dynamic mid-span deflection / :meth:`static_midspan_max`,
 the maximum static mid-span deflection over all positions of the same axle group.
