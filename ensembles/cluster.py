@@ -2,7 +2,7 @@
 --scheduler ADDRESS``; docs/cluster.md shows how to start one, also under a batch system).
 
 Each store chunk (:func:`ensembles.store.store_chunk` realisations of one case) is one task,
-:func:`run_chunk_task`, which returns the chunk's :class:`~ensembles.runner.CaseResult`
+:func:`run_chunk_task`, which returns the chunk's :class:`~ensembles.chunks.CaseResult`
 (per-realisation summaries, a few kB per chunk) to the client. **The client writes the
 store** as tasks complete, with the same :func:`ensembles.store.write_chunk` (region, then
 the ``done`` flag) as a local run. Why the client and not the workers:
@@ -17,9 +17,14 @@ the ``done`` flag) as a local run. Why the client and not the workers:
 A worker initialises Taichi once per process (:func:`taichi_rail.backend.init` keeps
 module-level state) and the compiled kernels live in ``taichi_rail.kernels``' module-level
 cache, so every task after a worker's first reuses them; parsed campaigns are cached per
-worker by their SHA-256. Taichi's runtime is not meant for concurrent kernel launches from
-several threads, so a module-level lock runs one chunk at a time per worker process: start
-workers with ``--nthreads 1`` and as many ``--nworkers`` as you want processes.
+worker by their SHA-256, and the plan of a case (:func:`ensembles.case_plan.plan_case`: its
+model, time step and stability bound) by the campaign's SHA-256 and the case's position, so a
+worker plans a case once for all the chunks of it that it runs (it keeps the last
+:data:`PLAN_CACHE_SIZE` cases it planned). A task runs the same
+:func:`ensembles.chunks.run_case` as a local run. Taichi's runtime is not meant for
+concurrent kernel launches from several threads, so a module-level lock runs one chunk at a
+time per worker process: start workers with ``--nthreads 1`` and as many ``--nworkers`` as
+you want processes.
 
 Fault tolerance is Dask's: when a worker dies, the scheduler reruns the tasks it was running
 or whose results it held on the other workers (up to ``distributed.scheduler.
@@ -32,14 +37,23 @@ from __future__ import annotations
 
 import threading
 import uuid
+from collections import OrderedDict
 from collections.abc import Callable, Sequence
 from typing import Any
 
 from taichi_rail.backend import BackendError
 from taichi_rail.errors import ModelError
 
+from .case_plan import CasePlan, plan_case
+from .chunks import CaseResult, run_case
+
 _LOCK = threading.Lock()
 _CAMPAIGNS: dict[str, Any] = {}
+_PLANS: OrderedDict[tuple[str, int], CasePlan] = OrderedDict()
+PLAN_CACHE_SIZE = 4
+"""Case plans a worker process keeps (the most recently used): the chunks are submitted case
+by case, so a worker seldom comes back to an older case; a plan holds the case's model (on a
+fixed mesh its dense matrices, a few MB)."""
 
 
 class ClusterError(ModelError):
@@ -60,23 +74,38 @@ def _campaign(text: str):
     return _CAMPAIGNS[key]
 
 
-def run_chunk_task(text: str, case_pos: int, start: int, stop: int, size: int, arch: str,
-                   threads: int | None):
-    """Run realisations ``[start, stop)`` of case ``case_pos`` of the campaign ``text``
-    (``size`` realisations per case) on this worker; returns a ``runner.CaseResult``.
+def _plan(text: str, case_pos: int, case) -> CasePlan:
+    """The plan of ``case``, at position ``case_pos`` of the campaign ``text``, planned once
+    per worker process (the last :data:`PLAN_CACHE_SIZE` kept)."""
+    from .store import sha256
 
-    Initialises Taichi on the worker's first task (``arch``, ``threads``) and reuses it and
-    the compiled kernels afterwards (module docstring).
+    key = (sha256(text), case_pos)
+    if key in _PLANS:
+        _PLANS.move_to_end(key)
+    else:
+        _PLANS[key] = plan_case(case)
+        while len(_PLANS) > PLAN_CACHE_SIZE:
+            _PLANS.popitem(last=False)
+    return _PLANS[key]
+
+
+def run_chunk_task(text: str, case_pos: int, start: int, stop: int, size: int, arch: str,
+                   threads: int | None) -> CaseResult:
+    """Run realisations ``[start, stop)`` of case ``case_pos`` of the campaign ``text``
+    (``size`` realisations per case) on this worker; returns a
+    :class:`~ensembles.chunks.CaseResult`.
+
+    Initialises Taichi on the worker's first task (``arch``, ``threads``) and reuses it, the
+    compiled kernels and the case's plan afterwards (module docstring).
     """
     from taichi_rail import backend
-
-    from .runner import run_case
 
     with _LOCK:
         backend.init(arch, threads)
         campaign = _campaign(text)
-        return run_case(campaign.cases[case_pos], campaign.seed, size=size,
-                        realisations=range(start, stop))
+        case = campaign.cases[case_pos]
+        return run_case(case, campaign.seed, size=size, realisations=range(start, stop),
+                        plan=_plan(text, case_pos, case))
 
 
 def connect(address: str, timeout: float = 30.0):
