@@ -1,5 +1,7 @@
 """Benchmarks of taichi-rail against the peers a user would write (issue 8).
 
-Not part of the installed package: run from a source checkout (the repository root on
-``sys.path``). See ``benchmarks/README.md``.
+Not part of the installed package: run them in the root of a source checkout as their own
+module, ``python -m benchmarks peers|wagon|mesh|packs|simd|summarise|all [options]``
+(:mod:`benchmarks.__main__`); ``taichi-rail bench`` runs ``python -m benchmarks peers``.
+See ``benchmarks/README.md``.
 """

@@ -36,8 +36,8 @@ bookkeeping, the records); the fraction of the machine's fp64 peak follows with
 state and stage buffers, ~17 kB for fe-discrete) stays in L1/L2, so the memory bound is
 not the binding one; the FLOP bound is.
 
-Run: ``python benchmarks/bench_mesh.py [--realisations 256] [--steps 2000] [--threads N]
-[--numpy-blas-threads N] [--peers numba,jax] [--repeats 2] [--json]``, or
+Run (in the checkout root): ``python -m benchmarks mesh [--realisations 256] [--steps 2000]
+[--threads N] [--numpy-blas-threads N] [--peers numba,jax] [--repeats 2] [--json]``, or
 ``taichi-rail bench --mesh``.
 """
 
@@ -46,15 +46,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 PROBLEMS = ("fe-discrete", "bridge")
 PEERS = ("numba", "jax")
@@ -99,7 +93,7 @@ def mesh_flops_per_step(model, hook) -> int:
 
 def _setup(problem: str, R: int, steps: int, seed: int):
     from ensembles.case_plan import plan_case
-    from ensembles.runner import initial_state
+    from ensembles.chunks import initial_state
     from ensembles.sampling import ProfileSampler
     from ensembles.spec import load_campaign
 
@@ -343,7 +337,8 @@ def format_results(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring)."""
-    a = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    a = argparse.ArgumentParser(prog="python -m benchmarks mesh",
+                                description=__doc__.splitlines()[0])
     a.add_argument("--problems", default=",".join(PROBLEMS))
     a.add_argument("--realisations", type=int, default=256)
     a.add_argument("--steps", type=int, default=2000)

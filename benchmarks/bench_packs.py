@@ -10,7 +10,7 @@ is checked against the numpy reference (:mod:`taichi_rail.reference`, the first
 ``check_rows`` realisations, ``check_steps`` steps: max |P - P_ref| / max static load) and
 against ``L = 1`` over the timed run (the same quantity; 0: bitwise identical).
 
-Run: ``PYTHONPATH=. .venv/bin/python benchmarks/bench_packs.py [--problems wagon,fe-discrete,
+Run (in the checkout root): ``python -m benchmarks packs [--problems wagon,fe-discrete,
 bridge] [--packs 1,2,4,8] [--realisations N] [--steps N] [--threads N] [--repeats 2]
 [--json]``.
 """
@@ -20,15 +20,9 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[1]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
 
 PROBLEMS = ("wagon", "fe-discrete", "bridge")
 DEFAULT_SIZE = {"wagon": (4096, 2000), "fe-discrete": (64, 500), "bridge": (64, 1000)}
@@ -116,7 +110,8 @@ def format_rows(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m benchmarks packs",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--problems", default=",".join(PROBLEMS))
     ap.add_argument("--packs", default="1,2,4,8")
     ap.add_argument("--realisations", type=int)

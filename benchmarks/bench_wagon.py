@@ -6,7 +6,7 @@ reference integrator vectorised over the same 4096 realisations; prints their ra
 share of profile sampling in a full run of one chunk, the FLOP-per-step estimate and the
 machine's fp64 bound from /proc/cpuinfo.
 
-Run: ``PYTHONPATH=. .venv/bin/python benchmarks/bench_wagon.py [--threads N] [--json]``.
+Run (in the checkout root): ``python -m benchmarks wagon [--threads N] [--json]``.
 """
 
 from __future__ import annotations
@@ -70,14 +70,16 @@ def cpu_bound(threads: int | None = None) -> dict:
             "peak_scalar_flops": cores * per_core_scalar}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    """Command line (see the module docstring)."""
+    parser = argparse.ArgumentParser(prog="python -m benchmarks wagon",
+                                     description=__doc__.splitlines()[0])
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--realisations", type=int, default=4096)
     parser.add_argument("--steps", type=int, default=4000, help="Taichi steps timed")
     parser.add_argument("--numpy-steps", type=int, default=200, help="numpy steps timed")
     parser.add_argument("--json", action="store_true")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
 
     settings = backend.init("cpu", args.threads)
     R = args.realisations

@@ -24,7 +24,7 @@ before LLVM sees it; with ``TI_REAL_MATRIX_SCALARIZE=0`` in the environment (rea
 ``ti.init``) the ``(n, L)`` matrices stay LLVM vectors. Both settings are worth measuring:
 the result table (``benchmarks/README.md``) compares them, each in its own process.
 
-Run: ``PYTHONPATH=. .venv/bin/python benchmarks/simd_experiment.py [--packs 1,4,8]
+Run (in the checkout root): ``python -m benchmarks simd [--packs 1,4,8]
 [--realisations 4096] [--steps 2000] [--threads N] [--ir-dir DIR] [--json]``
 (prefix ``TI_REAL_MATRIX_SCALARIZE=0`` for the vector-matrix setting).
 """
@@ -44,11 +44,8 @@ from typing import Any
 
 import numpy as np
 
-if __package__ in (None, ""):
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from benchmarks.peers import problem as pb  # noqa: E402
-from taichi_rail.packs import from_packs, to_packs  # noqa: E402
+from benchmarks.peers import problem as pb
+from taichi_rail.packs import from_packs, to_packs
 
 _VEC = re.compile(r"= f(add|sub|mul|div|neg)\b[^=]*?<(\d+) x double>")
 _SCAL = re.compile(r"= f(add|sub|mul|div|neg)\b(?: [a-z]+)* double ")
@@ -236,8 +233,10 @@ def asm_counts(path: Path) -> dict[str, Any]:
     return {"file": path.name, "packed_fp64_arith": packed, "scalar_fp64_arith": scalar}
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def main(argv: list[str] | None = None) -> None:
+    """Command line (see the module docstring)."""
+    ap = argparse.ArgumentParser(prog="python -m benchmarks simd",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--realisations", type=int, default=4096)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--check-steps", type=int, default=200)
@@ -246,7 +245,7 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ir-dir", default=None, help="dump and count the optimised LLVM IR")
     ap.add_argument("--json", action="store_true")
-    a = ap.parse_args()
+    a = ap.parse_args(argv)
     packs = [int(x) for x in a.packs.split(",")]
     ir_dir = Path(a.ir_dir).resolve() if a.ir_dir else None
     if ir_dir is not None:

@@ -1,6 +1,6 @@
-"""Ranges over repeated runs: ``python benchmarks/summarise.py bench R1.json R2.json ...``
-(results of ``python -m ensembles.bench --json``) or ``... simd S1.json S2.json ...``
-(results of ``benchmarks/simd_experiment.py --json``). Prints markdown tables of min - max.
+"""Ranges over repeated runs: ``python -m benchmarks summarise bench R1.json R2.json ...``
+(results of ``python -m benchmarks peers --json``) or ``... simd S1.json S2.json ...``
+(results of ``python -m benchmarks simd --json``). Prints markdown tables of min - max.
 """
 
 from __future__ import annotations
@@ -21,7 +21,8 @@ def _rng(vals: list[float | None], fmt: str, scale: float = 1.0) -> str:
 
 
 def bench_table(runs: list[dict[str, Any]]) -> str:
-    """Markdown table of :func:`ensembles.bench.run_bench` results (ranges over ``runs``)."""
+    """Markdown table of :func:`benchmarks.bench_peers.run_bench` results (ranges over
+    ``runs``)."""
     names = list(runs[0]["engines"])
     head = ("| engine | realisation-steps/s | ours/peer | compile cold / warm [s] | "
             "start cold / warm [s] | peak memory [MiB] | % fp64 bound (vector / scalar) | "
@@ -62,8 +63,13 @@ def simd_table(runs: list[dict[str, Any]]) -> str:
     return "\n".join(out)
 
 
-def main() -> None:
-    kind, files = sys.argv[1], sys.argv[2:]
+def main(argv: list[str] | None = None) -> int | None:
+    """Command line: ``bench|simd FILE...`` (see the module docstring)."""
+    argv = sys.argv[1:] if argv is None else argv
+    if not argv or argv[0] not in ("bench", "simd"):
+        print("usage: python -m benchmarks summarise bench|simd FILE.json ...", file=sys.stderr)
+        return 2
+    kind, files = argv[0], argv[1:]
     runs = [json.loads(Path(f).read_text()) for f in files]
     print(bench_table(runs) if kind == "bench" else simd_table(runs))
 

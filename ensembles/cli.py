@@ -108,26 +108,18 @@ def cmd_report(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from .bench import BenchError, run_bench
+    from . import bench
 
     if args.realisations < 1 or args.steps < 1:
         raise ModelError("--realisations/--steps", (args.realisations, args.steps),
                          "integers >= 1")
-    try:
-        run_bench(realisations=args.realisations, steps=args.steps, threads=args.threads,
-                  peers=tuple(p for p in args.peers.split(",") if p), json=args.json)
-        if args.mesh:
-            from .bench import _checkout_root
-
-            _checkout_root()
-            from benchmarks import bench_mesh
-
-            bench_mesh.main((["--json"] if args.json else [])
-                            + (["--threads", str(args.threads)] if args.threads else []))
-    except BenchError as exc:
-        print(f"taichi-rail: error: {exc}", file=sys.stderr)
-        return 2
-    return 0
+    if args.threads is not None and args.threads < 1:
+        raise ModelError("--threads", args.threads, "an integer >= 1")
+    forwarded = ["--realisations", str(args.realisations), "--steps", str(args.steps),
+                 "--peers", args.peers]
+    forwarded += (["--threads", str(args.threads)] if args.threads is not None else [])
+    forwarded += (["--json"] if args.json else []) + (["--mesh"] if args.mesh else [])
+    return bench.run(forwarded)  # python -m benchmarks peers ... in the source checkout
 
 
 def build_parser() -> argparse.ArgumentParser:

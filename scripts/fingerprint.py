@@ -12,9 +12,12 @@ It records, as exact hexadecimal floats or SHA-256 of the raw bytes:
 
 Usage (from a source checkout)::
 
-    python scripts/fingerprint.py --out before.json            # on the old commit
-    python scripts/fingerprint.py --out after.json             # on the new one
-    python scripts/fingerprint.py --compare before.json after.json
+    python -m scripts.fingerprint --out before.json            # on the old commit
+    python -m scripts.fingerprint --out after.json             # on the new one
+    python -m scripts.fingerprint --compare before.json after.json
+
+(``python -m`` in the checkout root puts it on ``sys.path``, so the uninstalled
+``benchmarks`` package is found; ``PYTHONPATH=. python scripts/fingerprint.py`` works too.)
 
 ``--compare`` prints every entry that differs and exits 1 if any does.
 """
@@ -69,7 +72,11 @@ def quickstart(size: int) -> dict[str, str]:
 
 
 def benchmark_problems() -> dict[str, str]:
-    sys.path.insert(0, str(ROOT))  # the benchmarks are not part of the installed package
+    try:  # the benchmarks are not part of the installed package
+        import benchmarks  # noqa: F401
+    except ImportError:
+        sys.exit("fingerprint: benchmarks/ is not importable: run `python -m "
+                 "scripts.fingerprint ...` in the checkout root (or set PYTHONPATH to it)")
     from benchmarks.bench_mesh import _setup, fresh_rows
     from benchmarks.peers import engine
     from benchmarks.peers import problem as pb

@@ -9,17 +9,10 @@ only in the ``bench`` extra: their tests skip cleanly without them.
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benchmarks import bench_mesh  # noqa: E402
+from benchmarks import bench_mesh
 
 R, STEPS = 2, 50
 CASES = [("fe-discrete", 0), ("bridge", 0), ("bridge", 5000)]

@@ -1,5 +1,5 @@
 """The peers of the benchmark (benchmarks/peers) agree with the numpy reference, and the
-bench driver (ensembles.bench) reports what it measured and nothing it did not.
+bench driver (benchmarks.bench_peers) reports what it measured and nothing it did not.
 
 Fast: a few realisations and steps. numba and JAX are only in the ``bench`` extra (not
 installed by CI): their tests skip cleanly without them.
@@ -8,18 +8,13 @@ installed by CI): their tests skip cleanly without them.
 from __future__ import annotations
 
 import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benchmarks.peers import PEERS, engine  # noqa: E402
-from benchmarks.peers import problem as pb  # noqa: E402
+from benchmarks.peers import PEERS, engine
+from benchmarks.peers import problem as pb
 
 R, STEPS = 8, 60
 
@@ -120,7 +115,7 @@ def test_pack_kernel_agrees_with_reference(problem: pb.WagonProblem,
 
 def test_bench_reports_measured_and_missing(monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]) -> None:
-    from ensembles import bench
+    from benchmarks import bench_peers as bench
 
     numba = engine("numba")
     monkeypatch.setattr(numba, "unavailable", lambda: "not installed")
@@ -142,7 +137,7 @@ def test_bench_reports_measured_and_missing(monkeypatch: pytest.MonkeyPatch,
 
 
 def test_bench_rejects_unknown_peer() -> None:
-    from ensembles import bench
+    from benchmarks import bench_peers as bench
 
     with pytest.raises(bench.BenchError, match="not known"):
         bench.run_bench(peers=("fortran",), verbose=False)
