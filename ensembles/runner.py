@@ -31,17 +31,28 @@ from taichi_rail import backend
 
 from . import cluster
 from .case_plan import TRACK_OUTPUTS, CasePlan, plan_case
-from .case_stats import case_json, format_result, pooled_std, result_from_store
-from .chunks import RUNAWAY, SEGMENTS, CaseResult, Timer, initial_state, run_case, time_step
+from .case_stats import (
+    _quantiles,  # noqa: F401  (re-exported: its name before the split)
+    case_json,
+    format_result,
+    pooled_std,
+    result_from_store,
+)
+from .chunks import (
+    RUNAWAY,
+    SEGMENTS,
+    CaseResult,
+    Timer,
+    _flag_unstable,  # noqa: F401  (re-exported: its name before the split)
+    initial_state,
+    run_case,
+    time_step,
+)
 from .progress import Bars, CampaignProgress, Progress
 
 __all__ = ["RUNAWAY", "SEGMENTS", "CaseResult", "Progress", "Timer", "case_json",
            "case_layout", "format_result", "initial_state", "plan_case", "pooled_std",
            "result_from_store", "run_campaign", "run_case", "time_step"]
-
-# the private names of before the split, still importable from here
-from .case_stats import _quantiles  # noqa: E402, F401
-from .chunks import _flag_unstable  # noqa: E402, F401
 
 _Bars, _CampaignProgress = Bars, CampaignProgress
 
