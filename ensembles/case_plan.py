@@ -59,7 +59,7 @@ from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
 from taichi_rail.integrators import DEFAULT_SAFETY, check_dt_against, system_step_bound
 from taichi_rail.records import RECORD_FOREVER
 from taichi_rail.system import LinearSystem, assemble
-from taichi_rail.tracks import TRACK_MODELS
+from taichi_rail.tracks import TRACK_MODELS, check_defects
 
 DEFECT_STREAM = 7919
 """Fourth entry of the defect generator's seed sequence ``[seed, case, realisation, 7919]``."""
@@ -198,7 +198,7 @@ def plan_case(case) -> CasePlan:
     defects: Defects = getattr(case, "defects", Defects())
     track = system.track
     c = system.speed
-    track.check_defects(defects.kinds)
+    check_defects(track, defects.kinds)
     if not track.has_fixed_mesh:
         lin = assemble(system)
         model = build_model(system)

@@ -138,3 +138,42 @@ def test_import_graph_sees_relative_and_function_level_imports(tmp_path):
     assert g == {"pkg": set(), "pkg.a": {"pkg.b", "pkg.sub.c"}, "pkg.b": {"pkg.a"},
                  "pkg.sub": {"pkg"}, "pkg.sub.c": {"pkg.b", "pkg.sub"}}
     assert cycles(g) == [["pkg.a", "pkg.b", "pkg.sub.c"]]  # a -> sub.c -> b -> a
+
+
+MODEL = {"taichi_rail", "taichi_rail.errors", "taichi_rail.vehicles", "taichi_rail.contact",
+         "taichi_rail.excitation", "taichi_rail.defects", "taichi_rail.supports",
+         "taichi_rail.banded", "taichi_rail.system"}
+"""The model descriptions (numpy only); every ``taichi_rail.tracks`` module is one too."""
+
+LAYERS = ("model", "engine", "analysis", "ensembles", "benchmarks")
+"""From the bottom up: a module imports only modules of its own layer or of those below."""
+
+
+def layer(module: str) -> str:
+    """The layer of a module of the project (see :data:`LAYERS`)."""
+    top = module.split(".")[0]
+    if top == "taichi_rail":
+        return "model" if module in MODEL or module.startswith("taichi_rail.tracks") else "engine"
+    return top
+
+
+PACKAGES = [ROOT / "taichi_rail", ROOT / "analysis", ROOT / "ensembles", ROOT / "benchmarks"]
+
+
+def test_no_import_cycle_anywhere():
+    graph = import_graph(PACKAGES)
+    assert {"taichi_rail.fixed_mesh", "taichi_rail.tracks.bridge", "analysis.frequency",
+            "benchmarks.bench_mesh"} <= set(graph)
+    assert not cycles(graph), cycles(graph)
+
+
+def test_no_module_imports_from_a_layer_above():
+    """Model descriptions never import the engine (the tracks describe a fixed mesh, the
+    engine integrates it), the solver never imports the analysis or the campaigns, and the
+    installed packages never import the benchmarks."""
+    graph = import_graph(PACKAGES)
+    upward = sorted((a, b) for a, targets in graph.items() for b in targets
+                    if LAYERS.index(layer(b)) > LAYERS.index(layer(a)))
+    assert upward == [], upward
+    assert layer("taichi_rail.tracks.mesh") == "model"
+    assert layer("taichi_rail.kernels") == "engine"

@@ -29,6 +29,16 @@ def track_class(model: str) -> type[TrackModel]:
     return TRACK_MODELS[model]
 
 
+def check_defects(track: TrackModel, kinds: tuple[str, ...]) -> None:
+    """Refuse defect kinds ``track`` does not run (its ``DEFECTS``), naming ``defect.kind``
+    and the tracks that do."""
+    for kind in kinds:
+        if kind not in track.DEFECTS:
+            names = [n for n, cls in TRACK_MODELS.items() if kind in cls.DEFECTS]
+            raise ModelError("defect.kind", kind, f"defects on a track that runs them "
+                             f"({', '.join(names) or 'none'}) in this version")
+
+
 def make_track(model: str, **parameters) -> TrackModel:
     """Build a track model by name with parameter overrides (SI units)."""
     return track_class(model).from_parameters(**parameters)
@@ -36,5 +46,5 @@ def make_track(model: str, **parameters) -> TrackModel:
 
 __all__ = ["TRACK_MODELS", "BeamFDTrack", "BridgeTrack", "DiscreteMassTrack",
            "FEDiscreteTrack", "RigidTrack", "TrackMatrices",
-           "TrackModel", "TrackParameter", "make_track", "receptance_from_matrices",
-           "track_class"]
+           "TrackModel", "TrackParameter", "check_defects", "make_track",
+           "receptance_from_matrices", "track_class"]

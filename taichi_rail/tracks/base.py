@@ -189,13 +189,6 @@ class TrackModel(ABC):
         tracks only)."""
         raise ModelError("track.model", self.model, "a track on a fixed mesh")
 
-    def check_defects(self, kinds: tuple[str, ...]) -> None:
-        """Refuse defect kinds the track does not run (``defect.kind`` named)."""
-        for kind in kinds:
-            if kind not in self.DEFECTS:
-                raise ModelError("defect.kind", kind, f"defects on a track that runs them "
-                                 f"({_tracks_running(kind)}) in this version")
-
     def start_position(self, wheel_x: np.ndarray, warmup: float, distance: float,
                        hung: bool) -> float:
         """The leading wheel's track coordinate [m] at ``t = 0`` on a fixed mesh for wheels
@@ -219,13 +212,6 @@ class TrackModel(ABC):
                          ) -> tuple[float, float] | None:
         """The static maxima its impact factors divide by, or ``None``."""
         return None
-
-
-def _tracks_running(kind: str) -> str:
-    from . import TRACK_MODELS
-
-    names = [name for name, cls in TRACK_MODELS.items() if kind in cls.DEFECTS]
-    return ", ".join(names) or "none"
 
 
 def receptance_from_matrices(mats: TrackMatrices, omega: np.ndarray) -> np.ndarray:
