@@ -159,7 +159,7 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
     every, n_hist = case.record.every, steps // case.record.every
     histories = min(case.record.histories, size)
     sampler = ProfileSampler.for_case(case.psd, case.irregularity.terms, model.wheel_x,
-                                      steps * c * dt)
+                                      steps * c * dt, case.irregularity.generator)
     window = (min(case.run.distance, plan.record_to * c * dt) - case.run.warmup)
     if case.psd is not None and window < 2.0 * math.pi / case.psd.band[0]:
         warnings.warn(f"case {case.index}: the recording window {window:g} m is shorter than "

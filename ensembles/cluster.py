@@ -48,7 +48,6 @@ from .case_plan import CasePlan, plan_case
 from .chunks import CaseResult, run_case
 
 _LOCK = threading.Lock()
-_CAMPAIGNS: dict[str, Any] = {}
 _PLANS: OrderedDict[tuple[str, int], CasePlan] = OrderedDict()
 PLAN_CACHE_SIZE = 4
 """Case plans a worker process keeps (the most recently used): the chunks are submitted case
@@ -65,13 +64,9 @@ class ClusterError(ModelError):
 
 
 def _campaign(text: str):
-    from .spec import load_campaign
-    from .store import sha256
+    from .spec import campaign_from_text
 
-    key = sha256(text)
-    if key not in _CAMPAIGNS:
-        _CAMPAIGNS[key] = load_campaign(text)
-    return _CAMPAIGNS[key]
+    return campaign_from_text(text)
 
 
 def _plan(text: str, case_pos: int, case) -> CasePlan:

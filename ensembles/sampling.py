@@ -7,10 +7,11 @@ scheduler. This stream draws the irregularity phases (SPEC §3); defects draw fr
 of their own, ``[s, c, r, 7919]`` (:data:`ensembles.case_plan.DEFECT_STREAM`), so adding a
 defect never changes a profile.
 
-Profiles are evaluated on a uniform grid by :meth:`TrigSeries.evaluate_grid` (one inverse
-FFT per realisation, identical to the direct trig sum to round-off); so the campaign's
-``irregularity.generator`` ``"trig"`` and ``"fft"`` give the same profiles and differ only in
-cost, and the FFT path is used for both.
+Profiles are evaluated on a uniform grid: ``irregularity.generator = "fft"`` (the default)
+by :meth:`TrigSeries.evaluate_grid`, one inverse FFT per realisation; ``"trig"`` by the
+direct sum of the cosines (:meth:`TrigSeries.evaluate`, in blocks of :data:`TRIG_BLOCK`
+points), N times the work of an FFT point. The two are the same series and agree to
+round-off (1e-12 of the profile's RMS, tested); ``"trig"`` is the reference.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ below the Monte Carlo error of any campaign."""
 
 BATCH = 16
 """Realisations per inverse-FFT batch (bounds the complex work array to BATCH x L)."""
+TRIG_BLOCK = 2048
+"""Grid points per block of the direct sum (bounds its work array to terms x TRIG_BLOCK)."""
+GENERATORS = ("trig", "fft")
 
 
 def realisation_rng(seed: int, case: int, realisation: int) -> np.random.Generator:
@@ -55,24 +59,29 @@ class ProfileSampler:
     dx: float
     x0: float
     n_points: int
+    generator: str = "fft"
 
     @classmethod
     def for_case(cls, psd: TrackPSD | None, terms: int, wheel_x: np.ndarray,
-                 travel: float) -> ProfileSampler:
+                 travel: float, generator: str = "fft") -> ProfileSampler:
         """A sampler covering ``travel`` [m] of the leading wheel for wheels at ``wheel_x`` [m].
 
-        ``travel`` is the distance the integration reaches (steps x c dt).
+        ``travel`` is the distance the integration reaches (steps x c dt); ``generator``:
+        ``"fft"`` or ``"trig"`` (module docstring).
         """
+        if generator not in GENERATORS:
+            raise ValueError(f"generator = {generator!r} is not allowed: expected one of "
+                             f"{GENERATORS}")
         span = float(-np.min(wheel_x))
         if psd is None:
             # smooth track: a zero profile on the coarsest grid that covers the run
             dx = travel + span + 1.0
-            return cls(None, dx, 2.0 * dx + span, 6)
+            return cls(None, dx, 2.0 * dx + span, 6, generator)
         series = TrigSeries.from_psd(psd, terms)
         dx, _ = series.fft_grid_step(2.0 * math.pi / psd.band[1] / POINTS_PER_WAVELENGTH)
         x0 = 2.0 * dx + span
         n_points = int(math.floor((x0 + travel) / dx)) + 4
-        return cls(series, dx, x0, n_points)
+        return cls(series, dx, x0, n_points, generator)
 
     def sample(self, seed: int, case: int, realisations: range) -> ProfileGrid:
         """Profile grids (len(realisations), n_points) [m] for the given realisation indices."""
@@ -81,8 +90,14 @@ class ProfileSampler:
         if self.series is not None:
             phases = np.stack([self.series.phases(realisation_rng(seed, case, r))
                                for r in realisations]) if R else np.zeros((0, 1))
-            max_step = self.dx * (1.0 + 1e-12)
-            for b in range(0, R, BATCH):
-                _, values[b:b + BATCH] = self.series.evaluate_grid(
-                    self.n_points, max_step, phases[b:b + BATCH])
+            if self.generator == "trig":
+                for lo in range(0, self.n_points, TRIG_BLOCK):
+                    x = np.arange(lo, min(lo + TRIG_BLOCK, self.n_points)) * self.dx
+                    for i in range(R):
+                        values[i, lo:lo + x.size] = self.series.evaluate(x, phases[i])
+            else:
+                max_step = self.dx * (1.0 + 1e-12)
+                for b in range(0, R, BATCH):
+                    _, values[b:b + BATCH] = self.series.evaluate_grid(
+                        self.n_points, max_step, phases[b:b + BATCH])
         return ProfileGrid(np.ascontiguousarray(values), self.dx, self.x0)

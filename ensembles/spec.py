@@ -11,6 +11,7 @@ parameter studies such as thesis Table 3.3 in one file). Each case is a fully va
 from __future__ import annotations
 
 import copy
+import functools
 import itertools
 import math
 from collections.abc import Mapping
@@ -509,6 +510,13 @@ def _apply(raw: dict, key: str, value: Any) -> None:
     if not isinstance(table, dict):
         raise CampaignError(f"sweep.{key}", value, f"a [{section}] table to sweep into")
     table[name] = value
+
+
+@functools.lru_cache(maxsize=8)
+def campaign_from_text(text: str) -> Campaign:
+    """:func:`load_campaign` of a campaign's TOML text, parsed once per process for the last
+    8 texts (a store and each Dask worker read the same stored text for every chunk)."""
+    return load_campaign(text)
 
 
 def load_campaign(source: str | Path) -> Campaign:

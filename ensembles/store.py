@@ -590,16 +590,10 @@ def _case_sweep(path: str | Path, case_pos: int) -> dict[str, Any]:
     return dict(_campaign_cached(text).cases[case_pos].sweep) if text else {}
 
 
-_CAMPAIGNS: dict[str, Any] = {}
-
-
 def _campaign_cached(text: str):
-    from .spec import load_campaign
+    from .spec import campaign_from_text
 
-    key = sha256(text)
-    if key not in _CAMPAIGNS:
-        _CAMPAIGNS[key] = load_campaign(text)
-    return _CAMPAIGNS[key]
+    return campaign_from_text(text)
 
 
 def campaign_of(path: str | Path):

@@ -286,3 +286,16 @@ def test_profiles_depend_only_on_seed_case_and_realisation():
     # covers the wheels with the interpolation stencil
     assert sampler.x0 - 5.2 >= sampler.dx
     assert (sampler.n_points - 3) * sampler.dx >= sampler.x0 + 300.0
+
+
+def test_the_trig_generator_is_the_direct_sum_of_the_fft_series():
+    """``irregularity.generator`` is honoured: "trig" evaluates the cosine sum directly, "fft"
+    the same series by inverse FFT; they agree to round-off (1e-12 of the RMS)."""
+    wheel_x = np.array([0.0, -5.2])
+    grids = {g: ProfileSampler.for_case(make_psd("fra-fryba", 4), 300, wheel_x, 150.0, g)
+             .sample(7, 1, range(3, 5)) for g in ("trig", "fft")}
+    a, b = grids["trig"].values, grids["fft"].values
+    assert a.shape == b.shape and np.std(a) > 0
+    # measured 3.6e-15: the FFT's round-off on 300 terms
+    assert np.max(np.abs(a - b)) < 1e-12 * np.std(a)
+    assert not np.array_equal(a, b)  # two evaluations, not one path for both
