@@ -47,6 +47,7 @@ of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -68,6 +69,9 @@ JOINT_GRID = 0.02
 """Largest profile grid step [m] when a dipped joint is added (15 points per 0.3 m ramp)."""
 
 PHASE_MODES = ("uniform", "grid")
+
+CRITICAL_FRACTION = 0.9
+"""A case at or above this fraction of its track's critical speed is warned about."""
 
 HERTZ_FACTOR_CAP = 100.0 ** (1.0 / 3.0)
 """Largest Hertz stiffening factor :func:`hertz_limit` looks at: ``k_H ∝ P^(1/3)``, so this is
@@ -199,6 +203,12 @@ def plan_case(case) -> CasePlan:
     track = system.track
     c = system.speed
     check_defects(track, defects.kinds)
+    c_cr = track.critical_speed()
+    if c_cr is not None and c >= CRITICAL_FRACTION * c_cr:
+        warnings.warn(f"case {case.index}: run.speed = {c:g} m/s is {c / c_cr:.0%} of the "
+                      f"critical speed {c_cr:.4g} m/s of track {track.model!r}: the response "
+                      "resonates there, and the convected beam's finite length matters",
+                      stacklevel=2)
     if not track.has_fixed_mesh:
         lin = assemble(system)
         model = build_model(system)

@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -79,12 +81,14 @@ def cmd_run(args) -> int:
     campaign = load_campaign(Path(args.campaign))
     if args.size is not None and args.size < 1:
         raise ModelError("--size", args.size, "an integer >= 1")
-    if args.threads is not None and args.threads < 1:
-        raise ModelError("--threads", args.threads, "an integer >= 1")
+    cores = os.cpu_count() or 1
+    if args.threads is not None and not 1 <= args.threads <= 4 * cores:
+        raise ModelError("--threads", args.threads,
+                         f"an integer in [1, {4 * cores}] (4 x the {cores} cores here)")
     progress = sys.stderr.isatty() and not args.json
     result = run_campaign(campaign, out=args.out, arch=args.arch, threads=args.threads,
                           size=args.size, progress=progress, resume=args.resume,
-                          scheduler=args.scheduler)
+                          scheduler=args.scheduler, allow_large=args.allow_large)
     if args.json:
         print(_dump(result))
     else:
@@ -113,8 +117,10 @@ def cmd_bench(args) -> int:
     if args.realisations < 1 or args.steps < 1:
         raise ModelError("--realisations/--steps", (args.realisations, args.steps),
                          "integers >= 1")
-    if args.threads is not None and args.threads < 1:
-        raise ModelError("--threads", args.threads, "an integer >= 1")
+    cores = os.cpu_count() or 1
+    if args.threads is not None and not 1 <= args.threads <= 4 * cores:
+        raise ModelError("--threads", args.threads,
+                         f"an integer in [1, {4 * cores}] (4 x the {cores} cores here)")
     forwarded = ["--realisations", str(args.realisations), "--steps", str(args.steps),
                  "--peers", args.peers]
     forwarded += (["--threads", str(args.threads)] if args.threads is not None else [])
@@ -151,6 +157,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run chunks as tasks on a running dask.distributed scheduler, e.g. "
                         "tcp://127.0.0.1:8786 (docs/cluster.md)")
+    p.add_argument("--allow-large", action="store_true",
+                   help="run beyond the resource budget (realisation-steps, memory per chunk) "
+                        "that is otherwise refused with an estimate")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.set_defaults(func=cmd_run)
 
@@ -195,6 +204,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     disk)."""
     from taichi_rail.backend import BackendError
 
+    warnings.showwarning = _show_warning
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -210,6 +220,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"taichi-rail: error: cannot write or read{where}: "
               f"{exc.strerror or type(exc).__name__}", file=sys.stderr)
         return 2
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Warnings as one clean line each (no source line), control characters escaped."""
+    print(f"taichi-rail: warning: {_one_line(str(message))}", file=file or sys.stderr)
 
 
 def _one_line(text: str, limit: int = 2000) -> str:

@@ -30,6 +30,7 @@ import numpy as np
 from taichi_rail import backend
 
 from . import cluster
+from .budget import check_budget
 from .case_plan import TRACK_OUTPUTS, CasePlan, plan_case
 from .case_stats import (
     _quantiles,  # noqa: F401  (re-exported: its name before the split)
@@ -86,7 +87,7 @@ def case_layout(case, size: int | None = None, *, predict: bool = True,
 def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
                  threads: int | None = None, size: int | None = None,
                  progress: bool | Progress | None = None, resume: bool = False,
-                 scheduler: str | None = None) -> dict:
+                 scheduler: str | None = None, allow_large: bool = False) -> dict:
     """Run every case of ``campaign`` chunk by chunk into a resumable store; return the
     JSON result computed from the store.
 
@@ -104,6 +105,7 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
         without it an existing store is refused.
     scheduler: address of a running ``dask.distributed`` scheduler: chunks run as tasks on
         its workers (:mod:`ensembles.cluster`); ``None``: in this process.
+    allow_large: run beyond the resource budget (:mod:`ensembles.budget`).
 
     The store chunk (:func:`ensembles.store.store_chunk`) is the unit of work and of atomic
     writes (:mod:`ensembles.store`); chunking, threads, the scheduler and resuming do not
@@ -113,8 +115,9 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     ------
     ModelError
         Before anything runs, if a case cannot be integrated (track model, ``run.dt`` above
-        the stability bound); :class:`ensembles.store.StoreError` if the store exists and
-        ``resume`` is false, or was created by another campaign (or size).
+        the stability bound) or the campaign exceeds the resource budget;
+        :class:`ensembles.store.StoreError` if the store exists and ``resume`` is false, or
+        was created by another campaign (or size).
 
     Returns
     -------
@@ -130,6 +133,8 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     # the layouts and every chunk run here (dropped as each case's last chunk is stored)
     plans: dict[int, CasePlan] = {pos: plan_case(case)
                                   for pos, case in enumerate(campaign.cases)}
+    if not allow_large:
+        check_budget(campaign, plans, size)
     path = Path(out) if out is not None else Path(store.default_store_name(campaign.name))
     chunk = store.store_chunk(campaign)
     layouts = [case_layout(case, size, predict=False, plan=plans[pos])

@@ -231,8 +231,12 @@ def _vehicle_from_table(name: str, table: Any):
     if preset is None:
         raise CampaignError(f"{name}.preset", None, f"one of {sorted(VEHICLE_PRESETS)}")
     _check_type(f"{name}.preset", preset, str)
-    table.pop("gap", None)
-    table.pop("count", None)
+    for key in ("gap", "count"):
+        if key in table and name == "vehicle":
+            raise CampaignError(f"vehicle.{key}", table[key],
+                                f"no {key} in [vehicle]: it belongs to a [[train]] entry "
+                                "(a vehicle repeated count times, gap [m] to the one ahead)")
+        table.pop(key, None)
     if preset not in VEHICLE_PRESETS:
         raise CampaignError(f"{name}.preset", preset, f"one of {sorted(VEHICLE_PRESETS)}")
     params = VEHICLE_PRESETS[preset].parameters
@@ -282,9 +286,10 @@ def _train(raw: dict) -> Train | MovingForces:
         if not isinstance(entry, dict):
             raise CampaignError(name, entry, "a table")
         count = entry.get("count", 1)
-        _check_type(f"{name}.count", count, int)
-        if count < 1:
-            raise CampaignError(f"{name}.count", count, "an integer >= 1")
+        try:
+            _in_range("train.count", count)
+        except CampaignError as exc:
+            raise CampaignError(f"{name}.count", count, exc.allowed) from None
         gap = entry.get("gap", 0.0)
         _check_type(f"{name}.gap", gap, NUMBER)
         if not math.isfinite(gap) or gap < 0:
@@ -321,6 +326,41 @@ def _track(raw: dict):
         raise CampaignError(exc.key, exc.value, exc.allowed) from None
 
 
+MAX_CASES = 10_000
+"""Most cases a campaign may have (each is planned, and predicted, before any runs)."""
+
+RANGES: dict[str, tuple[float, float, str]] = {
+    "run.speed": (0.0, 300.0, "m/s"),
+    "run.distance": (0.0, 1.0e5, "m"),
+    "run.dt": (1.0e-8, 0.1, "s"),
+    "contact.c_H": (1.0e9, 1.0e13, "N/m^1.5"),
+    "analysis.exceedance.above_static": (0.0, 1.0e7, "N"),
+    "analysis.exceedance.distance": (0.0, 1.0e5, "m"),
+    "ensemble.size": (1, 10_000_000, ""),
+    "ensemble.chunk": (1, 1_000_000, ""),
+    "irregularity.terms": (1, 100_000, ""),
+    "record.every": (1, 1_000_000, ""),
+    "record.histories": (0, 10_000, ""),
+    "train.count": (1, 1_000, ""),
+}
+"""Plausible range ``(lo, hi, unit)`` per key (``lo`` excluded for the floats, included for
+the integers): beyond them a number is a typo or a unit slip, and the run would overflow or
+exhaust the machine before saying so (docs/campaign.md, "Ranges")."""
+
+
+def _in_range(key: str, value: Any) -> Any:
+    """``value`` if it lies in :data:`RANGES` ``[key]``, else one clear :class:`CampaignError`."""
+    lo, hi, unit = RANGES[key]
+    u = f" [{unit}]" if unit else ""
+    if isinstance(lo, int) and isinstance(hi, int):
+        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+            raise CampaignError(key, value, f"an integer in [{lo}, {hi}]{u}")
+    elif not (isinstance(value, NUMBER) and not isinstance(value, bool)
+              and math.isfinite(value) and lo < value <= hi):
+        raise CampaignError(key, value, f"a number in ({lo:g}, {hi:g}]{u}")
+    return value
+
+
 def _positive(key: str, value: Any, unit: str, allow_zero: bool = False) -> float:
     ok = isinstance(value, NUMBER) and not isinstance(value, bool) and math.isfinite(value)
     if not ok or value < 0 or (value == 0 and not allow_zero):
@@ -352,7 +392,7 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
         raise CampaignError("contact.model", model, f"one of {list(CONTACT_MODELS)}")
     default_cH = next((v.c_H for v in getattr(train, "vehicles", ()) if v.c_H is not None),
                       DEFAULT_C_H)
-    c_H = _positive("contact.c_H", contact_t.get("c_H", default_cH), "N/m^1.5")
+    c_H = float(_in_range("contact.c_H", contact_t.get("c_H", default_cH)))
     contact = HertzContact(c_H=c_H, linear=model == "hertz-linear")
 
     irr = raw.get("irregularity", {})
@@ -364,6 +404,9 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
         raise CampaignError("irregularity.track_class", track_class,
                             f"no track_class: {psd_name!r} has no classes")
     band = irr.get("band")
+    if band is not None and psd_name == "none":
+        raise CampaignError("irregularity.band", band, "no band with psd = 'none' (a smooth "
+                            "track has no spectrum to limit)")
     if band is not None and (len(band) != 2 or not all(
             isinstance(b, NUMBER) and not isinstance(b, bool) for b in band)):
         raise CampaignError("irregularity.band", band, "[lo, hi] in rad/m")
@@ -374,15 +417,13 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
     generator = irr.get("generator", "fft")
     if generator not in GENERATORS:
         raise CampaignError("irregularity.generator", generator, f"one of {list(GENERATORS)}")
-    terms = irr.get("terms", 2000)
-    if terms < 1:
-        raise CampaignError("irregularity.terms", terms, "an integer >= 1")
+    terms = _in_range("irregularity.terms", irr.get("terms", 2000))
 
     run_t = raw.get("run", {})
     if "speed" not in run_t:
         raise CampaignError("run.speed", None, "a finite number > 0 [m/s]")
-    speed = _positive("run.speed", run_t["speed"], "m/s")
-    distance = _positive("run.distance", run_t.get("distance", 1500.0), "m")
+    speed = float(_in_range("run.speed", run_t["speed"]))
+    distance = float(_in_range("run.distance", run_t.get("distance", 1500.0)))
     warmup = _positive("run.warmup", run_t.get("warmup", min(20.0 * speed, 0.5 * distance)),
                        "m", allow_zero=True)
     if warmup >= distance:
@@ -395,14 +436,11 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
         if dt != "auto":
             raise CampaignError("run.dt", dt, "'auto' or a time step > 0 [s]")
     else:
-        dt = _positive("run.dt", dt, "s")
+        dt = float(_in_range("run.dt", dt))
 
     ens = raw.get("ensemble", {})
-    size, chunk = ens.get("size", 100), ens.get("chunk", 256)
-    if size < 1:
-        raise CampaignError("ensemble.size", size, "an integer >= 1")
-    if chunk < 1:
-        raise CampaignError("ensemble.chunk", chunk, "an integer >= 1")
+    size = _in_range("ensemble.size", ens.get("size", 100))
+    chunk = _in_range("ensemble.chunk", ens.get("chunk", 256))
 
     exceedance = None
     exc_t = raw.get("analysis", {}).get("exceedance")
@@ -415,15 +453,13 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
         missing = sorted(allowed - set(exc_t))
         if missing:
             raise CampaignError(f"analysis.exceedance.{missing[0]}", None, "a number > 0")
-        exceedance = (_positive("analysis.exceedance.above_static", exc_t["above_static"], "N"),
-                      _positive("analysis.exceedance.distance", exc_t["distance"], "m"))
+        exceedance = (
+            float(_in_range("analysis.exceedance.above_static", exc_t["above_static"])),
+            float(_in_range("analysis.exceedance.distance", exc_t["distance"])))
 
     rec = raw.get("record", {})
-    histories, every = rec.get("histories", 0), rec.get("every", 10)
-    if histories < 0:
-        raise CampaignError("record.histories", histories, "an integer >= 0")
-    if every < 1:
-        raise CampaignError("record.every", every, "an integer >= 1")
+    histories = _in_range("record.histories", rec.get("histories", 0))
+    every = _in_range("record.every", rec.get("every", 10))
 
     try:
         system = System(train, track, contact, speed)
@@ -539,14 +575,28 @@ def load_campaign(source: str | Path) -> Campaign:
     if seed < 0:
         raise CampaignError("campaign.seed", seed, "an integer >= 0")
     sweeps = _sweep_tables(raw["sweep"]) if "sweep" in raw else [{}]
+    n_cases = sum(math.prod(len(v) for v in table.values()) for table in sweeps)
+    if n_cases > MAX_CASES:
+        raise CampaignError("sweep", f"{n_cases} cases",
+                            f"at most {MAX_CASES} cases per campaign (split the study into "
+                            "several campaigns)")
     base = {k: v for k, v in raw.items() if k != "sweep"}
     cases: list[Case] = []
-    for table in sweeps:
+    for t, table in enumerate(sweeps):
         keys = list(table)
-        for values in itertools.product(*(table[k] for k in keys)):
+        for index in itertools.product(*(range(len(table[k])) for k in keys)):
             case_raw = copy.deepcopy(base)
-            sweep = dict(zip(keys, values, strict=True))
-            for key, value in sweep.items():
-                _apply(case_raw, key, value)
-            cases.append(_case(len(cases), case_raw, sweep))
+            sweep = {k: table[k][i] for k, i in zip(keys, index, strict=True)}
+            try:
+                for key, value in sweep.items():
+                    _apply(case_raw, key, value)
+                cases.append(_case(len(cases), case_raw, sweep))
+            except CampaignError as exc:
+                if not sweep:
+                    raise
+                table_name = "sweep" if not isinstance(raw["sweep"], list) else f"sweep[{t}]"
+                where = ", ".join(f"{table_name}.{k}[{i}] = {table[k][i]!r}"
+                                  for k, i in zip(keys, index, strict=True))
+                raise CampaignError(exc.key, exc.value, f"{exc.allowed} (in the case of "
+                                    f"{where})") from None
     return Campaign(name=name, seed=seed, text=text, cases=tuple(cases))

@@ -160,6 +160,18 @@ def sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def same_campaign(a: str, b: str) -> bool:
+    """Whether two campaign texts say the same thing: equal once parsed as TOML (comments,
+    blank lines, key order and number spelling do not count), so a resume with a commented
+    campaign file is allowed; the store keeps the text that created it."""
+    from .spec import tomllib
+
+    try:
+        return tomllib.loads(a) == tomllib.loads(b)
+    except (tomllib.TOMLDecodeError, RecursionError):
+        return False
+
+
 def store_chunk(campaign) -> int:
     """Realisations per store chunk Z: the smallest ``ensemble.chunk`` of the campaign."""
     return max(1, min(c.ensemble.chunk for c in campaign.cases))
@@ -335,7 +347,8 @@ def check_resumable(path: str | Path, campaign, layouts: Sequence[CaseLayout],
         raise StoreError(f"cannot resume {str(path)!r}: it is not a taichi-rail store "
                          f"({type(exc).__name__}); remove it or choose another --out") from None
     check_campaign_text(path)
-    if attrs.get("campaign_sha256") != sha256(campaign.text):
+    if (attrs.get("campaign_sha256") != sha256(campaign.text)
+            and not same_campaign(str(attrs.get("campaign_text")), campaign.text)):
         raise StoreError(
             f"cannot resume {str(path)!r}: it was created by campaign "
             f"{attrs.get('campaign')!r} with another text (SHA-256 "

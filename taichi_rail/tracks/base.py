@@ -175,6 +175,10 @@ class TrackModel(ABC):
         raise ModelError("track.model", self.model,
                          "a track with co-moving degrees of freedom (rigid, discrete-masses)")
 
+    def critical_speed(self) -> float | None:
+        """The speed [m/s] at which a moving load resonates with the track, or ``None``."""
+        return None
+
     def gravity_load(self) -> np.ndarray | None:
         """Own-weight load [N] per co-moving track DOF (n_t,), or ``None`` for ``M_t g``."""
         return None

@@ -169,3 +169,8 @@ class BeamFDTrack(TrackModel):
         at exactly ``mu g / kappa``; with them the wheels' bowl adds to that offset.
         """
         return self.static_stiffness() @ np.full(self.nodes, self.mu * GRAVITY / self.kappa)
+
+    def critical_speed(self) -> float:
+        """``c_cr = (4 kappa EI / mu²)^(1/4)`` [m/s], the undamped infinite beam's critical
+        speed (Frýba): 475 m/s for the default beam."""
+        return float((4.0 * self.kappa * self.EI / self.mu**2) ** 0.25)

@@ -838,4 +838,13 @@ class FEDiscreteTrack(TrackModel):
                                  "wheel must pass its first impact in any phase)")
         if defects.joints:
             joint_origin = float(sx[np.argmin(np.abs(sx - 0.5 * self.length))])
+            # the wheels' track positions during the recording window
+            lo, hi = x_lead0 + warmup + float(np.min(wheel_x)), x_lead0 + distance
+            for spec in defects.joints:
+                if isinstance(spec.position, float) and not (
+                        lo - spec.half_length <= spec.position <= hi + spec.half_length):
+                    raise ModelError("defect.position", spec.position,
+                                     f"a dipped-joint apex within [{lo - spec.half_length:.4g}, "
+                                     f"{hi + spec.half_length:.4g}] m, where the wheels pass "
+                                     "during the recording window")
         return DefectSites(flat_origin, joint_origin, record_end, wheel)

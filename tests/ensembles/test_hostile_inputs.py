@@ -73,3 +73,155 @@ def test_control_characters_are_not_printed_raw(tmp_path, capsys):
     path.write_text(QUICKSTART.replace("[run]", '[run]\n"\\u001b[2Jx" = 1'))
     line = _error_line(capsys, ["predict", str(path)])
     assert "\x1b" not in line and "\\x1b" in line
+
+
+def _campaign_file(tmp_path, text: str) -> str:
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return str(path)
+
+
+@pytest.mark.parametrize(("old", "new", "key"), [
+    ("speed = 40.0", "speed = 1e308", "run.speed"),
+    ("speed = 40.0", "speed = 0.0", "run.speed"),
+    ("warmup = 400.0", "warmup = 400.0\ndt = 1e-9", "run.dt"),
+    ("distance = 1400.0", "distance = 1e9", "run.distance"),
+    ("size = 2048", "size = 1000000000", "ensemble.size"),
+    ("track_class = 4", "track_class = 4\nterms = 1000000000", "irregularity.terms"),
+    ('model = "hertz-linear"', 'model = "hertz-linear"\nc_H = 1e300', "contact.c_H"),
+    ('[vehicle]\npreset = "flat-wagon"', '[[train]]\npreset = "flat-wagon"\ncount = 1000000',
+     "train[0].count"),
+    ('[vehicle]\npreset = "flat-wagon"', '[vehicle]\npreset = "flat-wagon"\ncount = 3',
+     "vehicle.count"),
+    ('[vehicle]\npreset = "flat-wagon"', '[vehicle]\npreset = "flat-wagon"\ngap = 2.0',
+     "vehicle.gap"),
+    ('psd = "fra-fryba"\ntrack_class = 4', 'psd = "none"\nband = [0.1, 1.0]',
+     "irregularity.band"),
+])
+def test_values_outside_their_range_or_without_effect(tmp_path, capsys, old, new, key):
+    assert old in QUICKSTART
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, QUICKSTART.replace(old, new)),
+                                "--out", str(tmp_path / "s.zarr")])
+    assert key in line
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_a_sweep_of_too_many_cases_is_refused_before_it_is_built(tmp_path, capsys):
+    text = QUICKSTART + '[sweep]\n"run.speed" = [' + ", ".join(
+        str(10.0 + i * 1e-3) for i in range(200)) + ']\n"contact.c_H" = [' + ", ".join(
+        str(1e11 + i) for i in range(100)) + "]\n"
+    line = _error_line(capsys, ["predict", _campaign_file(tmp_path, text)])
+    assert "sweep" in line and "20000 cases" in line
+
+
+def test_a_bad_swept_value_names_the_sweep_table_and_index(tmp_path, capsys):
+    text = QUICKSTART + '[[sweep]]\n"run.speed" = [20.0]\n[[sweep]]\n"run.speed" = [30.0, -1.0]\n'
+    line = _error_line(capsys, ["predict", _campaign_file(tmp_path, text)])
+    assert "run.speed" in line and "sweep[1].run.speed[1] = -1.0" in line
+
+
+def test_the_resource_budget_is_stated_and_can_be_passed(tmp_path, capsys, monkeypatch):
+    from ensembles import budget
+
+    # 1e6 realisations x 6.8e6 steps (90 km at 40 m/s, dt 3.3e-4 s) = 6.8e12 > 1e12
+    text = QUICKSTART.replace("size = 2048", "size = 1000000").replace(
+        "distance = 1400.0", "distance = 90000.0")
+    camp = _campaign_file(tmp_path, text)
+    line = _error_line(capsys, ["run", camp, "--out", str(tmp_path / "s.zarr")])
+    assert "realisation-steps" in line and "--allow-large" in line
+    assert not (tmp_path / "s.zarr").exists()
+    # --allow-large passes the budget: the run starts (stopped here at the first chunk)
+    calls = []
+
+    def stop(*args, **kwargs):
+        calls.append(args)
+        raise budget.BudgetError("ensemble.size", "stopped by the test", "-")
+
+    monkeypatch.setattr("ensembles.runner.run_case", stop)
+    assert cli.main(["run", camp, "--out", str(tmp_path / "s.zarr"), "--allow-large"]) == 2
+    assert calls and "stopped by the test" in capsys.readouterr().err
+
+
+def test_threads_are_capped(tmp_path, capsys):
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, QUICKSTART), "--threads",
+                                "100000", "--out", str(tmp_path / "s.zarr")])
+    assert "--threads" in line and "cores" in line
+
+
+@pytest.mark.parametrize(("defect", "key"), [
+    ('kind = "dipped-joint"\nposition = 40.0', "defect.position"),
+    ('kind = "dipped-joint"\nposition = 1e9', "defect.position"),
+    ('kind = "wheel-flat"\nwheel = 99\nlength = 0.09\ndepth = 0.00093\nphase = 0.1',
+     "defect.wheel"),
+])
+def test_defects_that_would_be_ignored_or_crash(tmp_path, capsys, defect, key):
+    text = f"""
+[campaign]
+name = "d"
+[vehicle]
+preset = "bogie-ch6"
+[track]
+model = "fe-discrete"
+[irregularity]
+psd = "none"
+[run]
+speed = 40.0
+distance = 11.0
+warmup = 7.0
+[[defect]]
+{defect}
+"""
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--out",
+                                str(tmp_path / "s.zarr")])
+    assert key in line
+
+
+def test_warnings_are_one_clean_line(tmp_path, capsys):
+    text = QUICKSTART.replace("size = 2048", "size = 4").replace(
+        "distance = 1400.0", "distance = 60.0").replace("warmup = 400.0", "warmup = 20.0")
+    assert cli.main(["run", _campaign_file(tmp_path, text), "--out",
+                     str(tmp_path / "s.zarr"), "--arch", "cpu"]) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if "warning" in ln.lower()]
+    ours = [ln for ln in err if ln.startswith("taichi-rail: warning: ")]
+    assert ours and "recording window" in ours[0]
+    assert not any("UserWarning" in ln or "warnings.warn" in ln for ln in err)
+
+
+def test_the_critical_speed_of_the_beam_is_warned_about():
+    from ensembles.case_plan import plan_case
+    from ensembles.spec import load_campaign
+
+    text = """
+[campaign]
+name = "cr"
+[vehicle]
+preset = "bogie-ch5"
+[track]
+model = "beam-fd"
+kappa = 1.0e6
+[irregularity]
+psd = "none"
+[run]
+speed = 180.0
+distance = 2.0
+warmup = 1.0
+"""
+    with pytest.warns(UserWarning, match="95% of the critical speed 188.8 m/s"):
+        plan_case(load_campaign(text).cases[0])
+
+
+def test_a_comment_added_to_the_campaign_does_not_block_resume(tmp_path):
+    from ensembles import runner
+    from ensembles.spec import load_campaign
+
+    text = QUICKSTART.replace("size = 2048", "size = 4").replace(
+        "distance = 1400.0", "distance = 60.0").replace("warmup = 400.0", "warmup = 20.0")
+    out = tmp_path / "s.zarr"
+    with pytest.warns(UserWarning):
+        runner.run_campaign(load_campaign(text), out=out, arch="cpu")
+        runner.run_campaign(load_campaign("# a note\n" + text.replace("seed = 2024",
+                                                                     "seed = 2024  # same")),
+                            out=out, arch="cpu", resume=True)
+    with pytest.raises(ValueError, match="another text"):
+        runner.run_campaign(load_campaign(text.replace("seed = 2024", "seed = 2025")),
+                            out=out, arch="cpu", resume=True)
