@@ -35,6 +35,8 @@ store holds the chunks written so far and ``run --resume`` continues.
 
 from __future__ import annotations
 
+import re
+import socket
 import threading
 import uuid
 from collections import OrderedDict
@@ -114,12 +116,39 @@ def connect(address: str, timeout: float = 30.0):
     except ImportError:
         raise ClusterError("--scheduler needs dask.distributed: pip install "
                            "'taichi-rail[cluster]'") from None
+    _check_reachable(address)
     try:
         return Client(address, timeout=timeout, set_as_default=False)
     except (OSError, TimeoutError) as exc:
         raise ClusterError(f"cannot reach the Dask scheduler at {address!r} ({exc}); start "
                            "one with `dask scheduler` and workers with `dask worker ADDRESS "
                            "--nthreads 1`, see docs/cluster.md") from None
+
+
+ADDRESS = re.compile(r"^(?:(tcp|tls|ws|wss|ucx|inproc)://)?([^/\s:]+|\[[0-9a-fA-F:]+\]):(\d{1,5})$")
+"""A scheduler address: ``[PROTOCOL://]HOST:PORT``."""
+PROBE_TIMEOUT = 5.0
+"""Seconds a TCP probe of the scheduler's port may take before the address is refused."""
+
+
+def _check_reachable(address: str) -> None:
+    """Refuse at once an address that is not ``[PROTOCOL://]HOST:PORT``, and a TCP address
+    whose port refuses the connection or does not answer within :data:`PROBE_TIMEOUT`
+    (instead of Dask's retries until its 30 s time-out)."""
+    m = ADDRESS.match(address)
+    if m is None:
+        raise ClusterError(f"--scheduler = {address!r} is not an address: expected "
+                           "[tcp://]HOST:PORT, e.g. tcp://127.0.0.1:8786 (docs/cluster.md)")
+    protocol, host, port = m.group(1) or "tcp", m.group(2).strip("[]"), int(m.group(3))
+    if protocol != "tcp":
+        return
+    try:
+        socket.create_connection((host, port), timeout=PROBE_TIMEOUT).close()
+    except OSError as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {address!r} "
+                           f"({exc.strerror or type(exc).__name__}); start one with `dask "
+                           "scheduler` and workers with `dask worker ADDRESS --nthreads 1`, "
+                           "see docs/cluster.md") from None
 
 
 def run_chunks(address: str, campaign, chunks: Sequence[tuple[int, range, int]], *,

@@ -347,6 +347,7 @@ def check_resumable(path: str | Path, campaign, layouts: Sequence[CaseLayout],
         raise StoreError(f"cannot resume {str(path)!r}: it is not a taichi-rail store "
                          f"({type(exc).__name__}); remove it or choose another --out") from None
     check_campaign_text(path)
+    check_structure(path)
     if (attrs.get("campaign_sha256") != sha256(campaign.text)
             and not same_campaign(str(attrs.get("campaign_text")), campaign.text)):
         raise StoreError(
@@ -534,6 +535,7 @@ def check_integrity(path: str | Path) -> None:
     """Raise :class:`StoreError` naming the first damaged chunk (:func:`damaged_chunks`)
     and how to repair it, or if the stored campaign text does not match its SHA-256."""
     check_campaign_text(path)
+    check_structure(path)
     bad = damaged_chunks(path)
     if bad:
         case_pos, k, why = bad[0]
@@ -542,6 +544,43 @@ def check_integrity(path: str | Path) -> None:
         raise StoreError(f"store {str(path)!r}: chunk {k} of case {case_pos} (realisations "
                          f"{k * chunk}-{(k + 1) * chunk - 1}) is damaged{more}: {why}; "
                          "`taichi-rail run CAMPAIGN --out STORE --resume` recomputes it")
+
+
+REQUIRED = ("size", "static", "dt", "speed", "steps", "unstable", "history_force",
+            "history_time", "chunks/done", "chunks/seconds")
+"""Arrays every store has (per-wheel statistics and outputs are checked by the digests)."""
+
+
+def check_structure(path: str | Path) -> None:
+    """Raise :class:`StoreError` naming the first required array that is missing or whose
+    shape does not fit the others (a hand-edited or foreign store)."""
+    group = _open_group(Path(path), "r")
+    try:
+        names = set(group.array_keys()) | {f"chunks/{n}" for n in group["chunks"].array_keys()}
+    except Exception:  # noqa: BLE001 - no chunks group, or an unreadable one
+        names = set(group.array_keys())
+    for name in REQUIRED:
+        if name not in names:
+            raise StoreError(f"store {str(path)!r}: array {name!r} is missing: not a complete "
+                             "taichi-rail store; run into a new --out")
+    try:
+        C = group["size"].shape[0]
+        R = int(np.max(group["size"][...])) if C else 0
+        chunk = int(group.attrs["chunk"])
+        K = -(-R // chunk)
+        expected = {"static": (C,), "dt": (C,), "speed": (C,), "steps": (C,),
+                    "unstable": (C, R), "chunks/done": (C, K), "chunks/seconds": (C, K)}
+        for name, shape in expected.items():
+            if group[name].shape[:len(shape)] != shape:
+                raise StoreError(f"store {str(path)!r}: array {name!r} has shape "
+                                 f"{group[name].shape}, expected {shape} for {C} cases of up "
+                                 f"to {R} realisations in chunks of {chunk}; run into a new "
+                                 "--out")
+    except StoreError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - unreadable small arrays or attributes
+        raise StoreError(f"store {str(path)!r}: its layout cannot be read "
+                         f"({type(exc).__name__}); run into a new --out") from None
 
 
 def check_campaign_text(path: str | Path) -> None:

@@ -56,3 +56,26 @@ def check_finite(key: str, value: Any, unit: str = "") -> float:
     if not (v == v and abs(v) != float("inf")):
         raise ModelError(key, value, allowed)
     return v
+
+
+PLAUSIBLE: dict[str, tuple[float, float]] = {
+    "kg": (1e-3, 1e7), "kg m^2": (1e-3, 1e9), "N": (1.0, 1e8), "N/m": (1.0, 1e13),
+    "N s/m": (1e-3, 1e10), "m": (1e-3, 1e4), "N m^2": (1.0, 1e13), "N/m^2": (1.0, 1e13),
+    "N s/m^2": (1e-3, 1e10), "Pa": (1e3, 1e13), "kg/m": (1e-3, 1e6), "kg/m^3": (1.0, 1e5),
+    "m^2": (1e-8, 10.0), "m^4": (1e-12, 1e3),
+}
+"""Plausible magnitude ``(lo, hi)`` of a vehicle or track parameter by unit: a railway
+vehicle or track lies well inside; beyond, a value is a typo or a unit slip and the
+matrices overflow or turn singular (docs/campaign.md, "Ranges")."""
+
+
+def check_plausible(key: str, value: float, unit: str, *, allow_zero: bool = False) -> float:
+    """``value`` if its magnitude lies in :data:`PLAUSIBLE` ``[unit]`` (0 allowed with
+    ``allow_zero``; a unit not in the table is not checked), else :class:`ModelError`."""
+    if unit not in PLAUSIBLE or (allow_zero and value == 0.0):
+        return value
+    lo, hi = PLAUSIBLE[unit]
+    if not lo <= abs(value) <= hi:
+        zero = "0 or " if allow_zero else ""
+        raise ModelError(key, value, f"{zero}a magnitude in [{lo:g}, {hi:g}] [{unit}]")
+    return value

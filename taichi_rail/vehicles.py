@@ -25,7 +25,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from .errors import ModelError, check_finite, check_positive
+from .errors import ModelError, check_finite, check_plausible, check_positive
 
 GRAVITY = 9.81
 """Gravitational acceleration [m/s²] used by every preset (SPEC §4)."""
@@ -463,8 +463,10 @@ class VehiclePreset:
         values: dict[str, float] = {}
         for key, spec in self.parameters.items():
             raw = overrides.get(key, spec.value)
-            values[key] = check_positive(f"vehicle.{key}", raw, spec.unit,
-                                         allow_zero=spec.allow_zero)
+            values[key] = check_plausible(
+                f"vehicle.{key}", check_positive(f"vehicle.{key}", raw, spec.unit,
+                                                 allow_zero=spec.allow_zero),
+                spec.unit, allow_zero=spec.allow_zero)
         veh = self.builder(**values)
         return Vehicle(name=veh.name, bodies=veh.bodies, wheelsets=veh.wheelsets,
                        suspensions=veh.suspensions, preloads=veh.preloads, length=veh.length,

@@ -18,7 +18,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import ModelError
+from ..errors import ModelError, check_plausible
+
+MAX_TRACK_DOFS = 2000
+"""Largest track a campaign may build: the stability bound and the static solves use dense
+(n, n) matrices of its DOFs (the shipped meshes have 200-500)."""
 
 
 @dataclass(frozen=True)
@@ -150,7 +154,21 @@ class TrackModel(ABC):
         if unknown:
             raise ModelError(f"track.{unknown[0]}", values[unknown[0]],
                              f"a parameter of track {cls.model!r}: {sorted(cls.PARAMETERS)}")
-        return cls(**values)
+        for key, value in values.items():
+            p = cls.PARAMETERS.get(key)
+            if p is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+                check_plausible(f"track.{key}", float(value), p.unit, allow_zero=True)
+        track = cls(**values)
+        if track.n_dof_estimate() > MAX_TRACK_DOFS:
+            raise ModelError("track.model", cls.model,
+                             f"a track of at most {MAX_TRACK_DOFS} DOFs: these parameters "
+                             f"give about {track.n_dof_estimate()} (shorten it or coarsen "
+                             "its mesh)")
+        return track
+
+    def n_dof_estimate(self) -> int:
+        """The track's DOF count (co-moving or mesh), for the size limit; 0 by default."""
+        return 0
 
     @classmethod
     def parameter_type(cls, name: str) -> type:

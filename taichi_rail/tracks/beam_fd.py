@@ -157,6 +157,10 @@ class BeamFDTrack(TrackModel):
         labels = tuple(f"beam.u[{k}]" for k in range(n))
         return TrackMatrices(M, C, K, first, labels, contact_weights=S)
 
+    def n_dof_estimate(self) -> int:
+        """``nodes``."""
+        return int(self.nodes)
+
     def gravity_load(self) -> np.ndarray:
         """The own-weight load [N] per node (nodes,).
 

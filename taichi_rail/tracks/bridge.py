@@ -472,6 +472,14 @@ class BridgeTrack(TrackModel):
         return MovingForceResponse(t, U[:, dw] @ ww, U[:, dm] @ wm)
 
     # ------------------------------------------------------------------ runs on the mesh
+    def n_dof_estimate(self) -> int:
+        """2 per element, and with the track on the bridge about 5 per bay of rail (rail
+        ``w, θ`` at two nodes, a sleeper) over the span and both approaches."""
+        rail = 0
+        if self.with_track:
+            rail = int(5 * (float(self.span) + 2 * float(self.approach)) / float(self.bay))
+        return 2 * int(self.elements) + rail
+
     def check_run(self, mesh, wheel_x: np.ndarray, x_lead0: float, warmup: float,
                   distance: float) -> None:
         """With the track on the bridge the wheels stay on the rail: its free ends over

@@ -771,6 +771,11 @@ class FEDiscreteTrack(TrackModel):
                              "a support that holds the rail (the stiffness is singular)"
                              ) from exc
 
+    def n_dof_estimate(self) -> int:
+        """2 per rail node and 1 per sleeper."""
+        n_bays = int(round(float(self.length) / float(self.bay)))
+        return 2 * (n_bays * int(self.elements_per_bay) + 1) + n_bays
+
     # ------------------------------------------------------------------ runs on the mesh
     def start_position(self, wheel_x: np.ndarray, warmup: float, distance: float,
                        hung: bool) -> float:

@@ -225,3 +225,126 @@ def test_a_comment_added_to_the_campaign_does_not_block_resume(tmp_path):
     with pytest.raises(ValueError, match="another text"):
         runner.run_campaign(load_campaign(text.replace("seed = 2024", "seed = 2025")),
                             out=out, arch="cpu", resume=True)
+
+
+SMALL = QUICKSTART.replace("size = 2048", "size = 4").replace(
+    "distance = 1400.0", "distance = 60.0").replace("warmup = 400.0", "warmup = 20.0")
+
+
+@pytest.mark.parametrize(("old", "new", "key"), [
+    ('preset = "flat-wagon"', 'preset = "flat-wagon"\nm_c = 1e308', "vehicle.m_c"),
+    ('preset = "flat-wagon"', 'preset = "flat-wagon"\nm_w = 1e-300', "vehicle.m_w"),
+    ('preset = "flat-wagon"', 'preset = "flat-wagon"\nk_b = 1e300', "vehicle.k_b"),
+    ('model = "discrete-masses"', 'model = "discrete-masses"\nk_g = 1e-300', "track.k_g"),
+    ('model = "discrete-masses"', 'model = "fe-discrete"\nlength = 6000.0', "track.model"),
+    ('model = "discrete-masses"', 'model = "beam-fd"\nnodes = 100001', "track.model"),
+])
+def test_implausible_vehicle_and_track_parameters(tmp_path, capsys, old, new, key):
+    line = _error_line(capsys, ["predict", _campaign_file(tmp_path, SMALL.replace(old, new))])
+    assert key in line
+
+
+def test_a_huge_value_is_not_echoed_whole(tmp_path, capsys):
+    band = "[" + ", ".join(["0.1"] * 500_000) + "]"
+    text = SMALL.replace("track_class = 4", f"track_class = 4\nband = {band}")
+    line = _error_line(capsys, ["predict", _campaign_file(tmp_path, text)])
+    assert "irregularity.band" in line and len(line) <= 2100
+
+
+def test_a_campaign_file_beyond_10_mib_is_refused(tmp_path, capsys):
+    text = SMALL + "# " + "x" * (11 * 2**20) + "\n"
+    line = _error_line(capsys, ["predict", _campaign_file(tmp_path, text)])
+    assert "at most" in line and "bytes" in line
+
+
+def test_outputs_that_cannot_be_written(tmp_path, capsys):
+    camp = _campaign_file(tmp_path, SMALL)
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    line = _error_line(capsys, ["predict", camp, "--out", str(blocker)])
+    assert "a_file" in line
+    line = _error_line(capsys, ["run", camp, "--out", str(blocker / "s.zarr"), "--arch", "cpu"])
+    assert "a_file" in line
+    dangling = tmp_path / "dangling.zarr"
+    dangling.symlink_to(tmp_path / "nowhere" / "x")
+    line = _error_line(capsys, ["run", camp, "--out", str(dangling), "--arch", "cpu"])
+    assert "dangling.zarr" in line
+
+
+@pytest.mark.filterwarnings("ignore:case .* recording window:UserWarning")
+def test_a_full_disk_and_a_lost_creation_race_are_one_line(tmp_path, capsys, monkeypatch):
+    import errno
+
+    from ensembles import store
+
+    camp = _campaign_file(tmp_path, SMALL)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "s.zarr"))
+
+    monkeypatch.setattr(store, "write_chunk", full)
+    line = _error_line(capsys, ["run", camp, "--out", str(tmp_path / "s.zarr"), "--arch", "cpu"])
+    assert "No space left on device" in line
+    monkeypatch.undo()
+
+    def lost(src, dst):
+        raise OSError(errno.ENOTEMPTY, "Directory not empty", str(dst))
+
+    monkeypatch.setattr("ensembles.store.os.rename", lost)
+    line = _error_line(capsys, ["run", camp, "--out", str(tmp_path / "t.zarr"), "--arch", "cpu"])
+    assert "t.zarr" in line
+
+
+@pytest.mark.filterwarnings("ignore:case .* recording window:UserWarning")
+def test_leftover_creations_are_reported(tmp_path, capsys):
+    (tmp_path / ".s.zarr.creating-0badc0de").mkdir()
+    assert cli.main(["run", _campaign_file(tmp_path, SMALL), "--out", str(tmp_path / "s.zarr"),
+                     "--arch", "cpu"]) == 0
+    err = capsys.readouterr().err
+    assert "unfinished store creation" in err and ".s.zarr.creating-0badc0de" in err
+    (tmp_path / "a_file").write_text("not a folder")  # report --out on an existing file
+    line = _error_line(capsys, ["report", str(tmp_path / "s.zarr"), "--out",
+                                str(tmp_path / "a_file")])
+    assert "a_file" in line
+
+
+@pytest.mark.filterwarnings("ignore:case .* recording window:UserWarning")
+@pytest.mark.parametrize("damage", ["no size", "no chunks group", "edited shape"])
+def test_stores_with_missing_or_edited_arrays(tmp_path, capsys, damage):
+    import shutil
+
+    import zarr
+
+    from ensembles import runner
+    from ensembles.spec import load_campaign
+
+    out = tmp_path / "s.zarr"
+    runner.run_campaign(load_campaign(SMALL), out=out, arch="cpu")
+    if damage == "no size":
+        shutil.rmtree(out / "size")
+    elif damage == "no chunks group":
+        shutil.rmtree(out / "chunks")
+    else:
+        group = zarr.open_group(str(out), mode="r+", use_consolidated=False)
+        group["unstable"].resize((1, 2))
+    camp = _campaign_file(tmp_path, SMALL)
+    for argv in (["report", str(out), "--out", str(tmp_path / "rep")],
+                 ["run", camp, "--out", str(out), "--resume", "--arch", "cpu"]):
+        line = _error_line(capsys, argv)
+        assert str(out) in line
+
+
+@pytest.mark.parametrize("address", ["bogus", "tcp://127.0.0.1:1"])
+def test_a_scheduler_that_is_not_there_is_refused_at_once(tmp_path, capsys, monkeypatch,
+                                                          address):
+    """Refused before Dask's client is made (it retries until its 30 s time-out)."""
+    import distributed
+
+    def no_client(*args, **kwargs):
+        raise AssertionError("a Dask client was made for an address known to be bad")
+
+    monkeypatch.setattr(distributed, "Client", no_client)
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, SMALL), "--scheduler", address,
+                                "--out", str(tmp_path / "s.zarr")])
+    assert address in line
+    assert not (tmp_path / "s.zarr").exists()
