@@ -204,22 +204,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     disk)."""
     from taichi_rail.backend import BackendError
 
-    warnings.showwarning = _show_warning
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage errors (one line, 2) and --help (0)
         return exc.code if isinstance(exc.code, int) else 2
-    try:
-        return args.func(args)
-    except (ModelError, BackendError) as exc:
-        print(f"taichi-rail: error: {_one_line(str(exc))}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        where = f" {exc.filename!r}" if exc.filename else ""
-        print(f"taichi-rail: error: cannot write or read{where}: "
-              f"{exc.strerror or type(exc).__name__}", file=sys.stderr)
-        return 2
+    with warnings.catch_warnings():  # restored on return: main() may run inside a program
+        warnings.showwarning = _show_warning
+        warnings.simplefilter("ignore", DeprecationWarning)  # the libraries' business
+        try:
+            return args.func(args)
+        except (ModelError, BackendError) as exc:
+            print(f"taichi-rail: error: {_one_line(str(exc))}", file=sys.stderr)
+            return 2
+        except OSError as exc:
+            where = f" {exc.filename!r}" if exc.filename else ""
+            print(f"taichi-rail: error: cannot write or read{where}: "
+                  f"{exc.strerror or type(exc).__name__}", file=sys.stderr)
+            return 2
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

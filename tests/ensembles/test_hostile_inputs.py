@@ -3,6 +3,9 @@ store, never a traceback. (Store damage behind done flags: test_store_integrity.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -279,13 +282,15 @@ def test_a_full_disk_and_a_lost_creation_race_are_one_line(tmp_path, capsys, mon
 
     camp = _campaign_file(tmp_path, SMALL)
 
-    def full(*args, **kwargs):
-        raise OSError(errno.ENOSPC, "No space left on device", str(tmp_path / "s.zarr"))
+    for code in (errno.ENOSPC, errno.EROFS, errno.EDQUOT):
+        def full(*args, code=code, **kwargs):
+            raise OSError(code, os.strerror(code), str(tmp_path / "s.zarr"))
 
-    monkeypatch.setattr(store, "write_chunk", full)
-    line = _error_line(capsys, ["run", camp, "--out", str(tmp_path / "s.zarr"), "--arch", "cpu"])
-    assert "No space left on device" in line
-    monkeypatch.undo()
+        monkeypatch.setattr(store, "write_chunk", full)
+        line = _error_line(capsys, ["run", camp, "--out", str(tmp_path / f"s{code}.zarr"),
+                                    "--arch", "cpu"])
+        assert os.strerror(code) in line
+        monkeypatch.undo()
 
     def lost(src, dst):
         raise OSError(errno.ENOTEMPTY, "Directory not empty", str(dst))
@@ -348,3 +353,19 @@ def test_a_scheduler_that_is_not_there_is_refused_at_once(tmp_path, capsys, monk
                                 "--out", str(tmp_path / "s.zarr")])
     assert address in line
     assert not (tmp_path / "s.zarr").exists()
+
+
+def test_cuda_without_a_gpu_is_one_line(tmp_path):
+    """In a fresh process (this one already runs Taichi on the CPU): one error line of ours
+    (Taichi prints its own log lines before it), exit 2, no store; on a machine with a GPU
+    the run simply succeeds."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.run([sys.executable, "-m", "ensembles.cli", "run",
+                           _campaign_file(tmp_path, SMALL), "--arch", "cuda", "--out",
+                           str(tmp_path / "s.zarr")], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)
+    if proc.returncode == 0:
+        return
+    ours = [ln for ln in proc.stderr.splitlines() if ln.startswith("taichi-rail: error:")]
+    assert proc.returncode == 2 and len(ours) == 1 and "cuda" in ours[0]
+    assert "Traceback" not in proc.stderr and not (tmp_path / "s.zarr").exists()
