@@ -2,8 +2,13 @@
 
 Both integrators advance the second-order system ``M q'' + C q' + K q = f + B P(q, t)`` of the
 vehicle and the co-moving track DOFs, with the Hertz contact forces ``P`` [N] evaluated from
-the displacements only (no contact damping). The kernels (:mod:`taichi_rail.kernels`) and the
-numpy reference (:mod:`taichi_rail.reference`) implement the same update formulas.
+the displacements only (no contact damping). Each integrator is one class that owns its
+stage formulas: :meth:`Integrator.numpy_step` (the numpy reference,
+:mod:`taichi_rail.reference`), :meth:`Integrator.taichi_step` (the Taichi code the kernel
+builder splices into the ensemble kernel, :mod:`taichi_rail.kernels.builder`) and
+:meth:`Integrator.one_step_matrix` (:func:`amplification_matrix`, the stability checks); the
+two steps use the same update formulas in the same floating-point order. A new integrator is
+a new subclass registered in :data:`INTEGRATORS`: nothing else dispatches on its name.
 
 Stability. An explicit step is stable on the linearised system (Hertz springs ``k_H`` at
 the static load included) when every eigenvalue ``lambda`` of its first-order state matrix
@@ -33,11 +38,13 @@ range with the damping of the track modes (damping ratio up to about 0.35 stays 
 ``omega dt = 1``).
 """
 
-from __future__ import annotations
+# No `from __future__ import annotations`: Taichi reads the annotations of the ``@ti.func``
+# stage code below at run time.
 
 import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any, ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -80,6 +87,63 @@ class Integrator:
         (complex, ``Im >= 0``, ``Re <= 0``) of the first-order state matrix."""
         raise NotImplementedError
 
+    work: ClassVar[tuple[str, ...]] = ()
+    """Names of the per-DOF work arrays (pack layout ``(R / L, n, L)``) that
+    :meth:`taichi_step` uses; the launcher allocates them (``acc``: the accelerations)."""
+
+    def numpy_step(self, rhs: Any, s: int, dt: float, y: np.ndarray, v: np.ndarray,
+                   a_prev: np.ndarray, P: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step ``s -> s + 1`` of ``dt`` [s] on (R, n) arrays (numpy reference).
+
+        Parameters
+        ----------
+        rhs: the right-hand side: ``rhs.accel(y, v, P, t)`` the accelerations [m/s²]
+            (R, n) under the contact forces ``P`` [N] (R, n_w) at time ``t`` [s];
+            ``rhs.contact(y, t)`` the contact forces of the displacements ``y`` at ``t``.
+        s: the global step index (the step starts at ``t = s dt``). dt: time step [s].
+        y, v, a_prev: displacements [m], velocities [m/s] and the previous step's
+            accelerations [m/s²] at the start of the step (not modified).
+        P: the contact forces [N] at the start of the step (R, n_w).
+
+        Returns
+        -------
+        ``(y, v, a_prev)`` at the end of the step (new arrays, or ``a_prev`` itself where
+        the method keeps none).
+        """
+        raise NotImplementedError
+
+    def taichi_step(self, ti: Any, pk: Any, n: int, rhs: Any) -> Any:
+        """The ``@ti.func`` ``step(model, state, work, p, s, t, t_next, dt, P, xoff)`` that
+        advances pack ``p`` by one step in place, spliced into the ensemble kernel by
+        :func:`taichi_rail.kernels.builder.build`.
+
+        Parameters
+        ----------
+        ti: the Taichi module. pk: the pack helpers of
+            :func:`taichi_rail.packs.pack_functions`. n: the number of DOFs (vehicle and
+            track), compile-time.
+        rhs: the kernel's right-hand side, two ``@ti.func``: ``rhs.accel(model, u, ud, p, P,
+            t, xoff, out)`` writes the accelerations [m/s²] of every DOF of pack ``p`` into
+            ``out`` for the displacements ``u``, velocities ``ud`` and the contact forces
+            ``P`` ((n_w, L) matrix [N]) at time ``t`` [s]; ``rhs.contact(model, u, t, p,
+            xoff)`` returns the contact forces of ``u`` at ``t``. ``xoff`` [m] is the moving
+            window's offset; ``model`` the kernel's
+            :class:`~taichi_rail.kernels.builder.KernelModel` (pass it through).
+
+        The returned function reads and writes ``state.y``, ``state.v``, ``state.a_prev``
+        (pack layout) and the arrays of :attr:`work` in ``work``; ``s`` is the global step
+        index, ``t = s dt`` and ``t_next = (s + 1) dt`` [s] as the kernel computes them,
+        ``P`` the contact forces at the start of the step. Follow the Taichi rules of
+        :mod:`taichi_rail.packs`.
+        """
+        raise NotImplementedError
+
+    def one_step_matrix(self, Ak: np.ndarray, Ac: np.ndarray, dt: float) -> np.ndarray:
+        """The one-step (amplification) matrix on ``q'' = -Ak q - Ac q'`` ((n, n) each:
+        ``M^-1 K`` [1/s²] and ``M^-1 C`` [1/s]) at ``dt`` [s] (:func:`amplification_matrix`)."""
+        raise NotImplementedError
+
 
 @dataclass(frozen=True)
 class RK4(Integrator):
@@ -101,6 +165,91 @@ class RK4(Integrator):
             return np.abs(1.0 + z * (1.0 + z / 2.0 * (1.0 + z / 3.0 * (1.0 + z / 4.0))))
 
         return first_exit(growth, lam.size, 3.0)
+
+    work = ("ys", "vs", "acc", "sy", "sv")
+    """Stage displacements and velocities, the stage accelerations and the two weighted
+    sums of the stage velocities and accelerations."""
+
+    def numpy_step(self, rhs, s, dt, y, v, a_prev, P):
+        """Classical RK4 on ``(q, q')``: stages at ``t``, ``t + dt/2`` (twice) and
+        ``t + dt``, weights 1, 2, 2, 1 (see :meth:`Integrator.numpy_step`)."""
+        t = s * dt
+        t_next = (s + 1) * dt
+        a1 = rhs.accel(y, v, P, t)
+        h = 0.5 * dt
+        y2, v2 = y + h * v, v + h * a1
+        a2 = rhs.accel(y2, v2, rhs.contact(y2, t + h), t + h)
+        y3, v3 = y + h * v2, v + h * a2
+        a3 = rhs.accel(y3, v3, rhs.contact(y3, t + h), t + h)
+        y4, v4 = y + dt * v3, v + dt * a3
+        a4 = rhs.accel(y4, v4, rhs.contact(y4, t_next), t_next)
+        y = y + (dt / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
+        v = v + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        return y, v, a_prev
+
+    def taichi_step(self, ti, pk, n, rhs):
+        """RK4 on every DOF of a pack (see :meth:`Integrator.taichi_step`): the stage
+        bookkeeping is one run-time loop over the DOFs (not unrolled vehicle code, which
+        keeps the compile time down); the stage sums ``sy``, ``sv`` hold ``v1 + 2 v2 + 2 v3``
+        and ``a1 + 2 a2 + 2 a3``, summed in the order of :meth:`numpy_step` (the two agree
+        to round-off: the kernel is compiled with fast-math)."""
+        ld, put = pk.ld, pk.put
+        accel, contact = rhs.accel, rhs.contact
+
+        @ti.func
+        def stage(y: ti.template(), v: ti.template(), ys: ti.template(), vs: ti.template(),
+                  acc: ti.template(), sy: ti.template(), sv: ti.template(), p,
+                  weight: ti.template(), first: ti.template(), h):
+            # add this stage's (velocity, acceleration) with ``weight`` to the sums (start
+            # them on the first stage), then the next stage's state (y + h vs, v + h acc)
+            # into (ys, vs)
+            for i in range(n):
+                vi = ld(vs, p, i)
+                ai = ld(acc, p, i)
+                if ti.static(first):
+                    vi = ld(v, p, i)
+                    put(sy, p, i, vi)
+                    put(sv, p, i, ai)
+                else:
+                    put(sy, p, i, ld(sy, p, i) + weight * vi)
+                    put(sv, p, i, ld(sv, p, i) + weight * ai)
+                put(vs, p, i, ld(v, p, i) + h * ai)
+                put(ys, p, i, ld(y, p, i) + h * vi)
+
+        @ti.func
+        def rk4(model: ti.template(), y: ti.template(), v: ti.template(), ys: ti.template(),
+                vs: ti.template(), acc: ti.template(), sy: ti.template(), sv: ti.template(), p,
+                t, t_next, dt, P, xoff):
+            accel(model, y, v, p, P, t, xoff, acc)
+            h = 0.5 * dt
+            stage(y, v, ys, vs, acc, sy, sv, p, 1.0, True, h)
+            P2 = contact(model, ys, t + h, p, xoff)
+            accel(model, ys, vs, p, P2, t + h, xoff, acc)
+            stage(y, v, ys, vs, acc, sy, sv, p, 2.0, False, h)
+            P3 = contact(model, ys, t + h, p, xoff)
+            accel(model, ys, vs, p, P3, t + h, xoff, acc)
+            stage(y, v, ys, vs, acc, sy, sv, p, 2.0, False, dt)
+            P4 = contact(model, ys, t_next, p, xoff)
+            accel(model, ys, vs, p, P4, t_next, xoff, acc)
+            for i in range(n):
+                put(y, p, i, ld(y, p, i) + (dt / 6.0) * (ld(sy, p, i) + ld(vs, p, i)))
+                put(v, p, i, ld(v, p, i) + (dt / 6.0) * (ld(sv, p, i) + ld(acc, p, i)))
+
+        @ti.func
+        def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,
+                 t_next, dt, P, xoff):
+            rk4(model, state.y, state.v, work.ys, work.vs, work.acc, work.sy, work.sv, p, t,
+                t_next, dt, P, xoff)
+
+        return step
+
+    def one_step_matrix(self, Ak, Ac, dt):
+        """``R(A dt)``, ``R(z) = 1 + z + z²/2 + z³/6 + z⁴/24``, on ``(q, q')`` (2n)."""
+        n = Ak.shape[0]
+        A = np.block([[np.zeros((n, n)), np.eye(n)], [-Ak, -Ac]])
+        Z = A * dt
+        eye = np.eye(2 * n)
+        return eye + Z @ (eye + Z / 2 @ (eye + Z / 3 @ (eye + Z / 4)))
 
 
 @dataclass(frozen=True)
@@ -147,6 +296,59 @@ class Zhai(Integrator):
         G[..., 1, :] = np.array([0.0, 1.0, -phi]) + (1.0 + phi) * acc
         G[..., 2, :] = acc
         return np.max(np.abs(np.linalg.eigvals(G)), axis=-1)
+
+    work = ("acc",)
+    """The accelerations at the start of the step."""
+
+    def numpy_step(self, rhs, s, dt, y, v, a_prev, P):
+        """Zhai's update (class docstring; see :meth:`Integrator.numpy_step`)."""
+        t = s * dt
+        a1 = rhs.accel(y, v, P, t)
+        ap = a1 if s == 0 else a_prev
+        psi, phi = self.psi, self.phi
+        y = y + dt * v + ((0.5 + psi) * dt * dt) * a1 - (psi * dt * dt) * ap
+        v = v + ((1.0 + phi) * dt) * a1 - (phi * dt) * ap
+        return y, v, a1
+
+    def taichi_step(self, ti, pk, n, rhs):
+        """Zhai's update on every DOF of a pack (see :meth:`Integrator.taichi_step`);
+        ``psi``, ``phi`` are compile-time."""
+        ld, put = pk.ld, pk.put
+        accel = rhs.accel
+        psi, phi = self.psi, self.phi
+
+        @ti.func
+        def zhai(model: ti.template(), y: ti.template(), v: ti.template(), ap: ti.template(),
+                 acc: ti.template(), p, s, t, dt, P, xoff):
+            accel(model, y, v, p, P, t, xoff, acc)
+            for i in range(n):
+                ai = ld(acc, p, i)
+                if s == 0:
+                    put(ap, p, i, ai)
+                api = ld(ap, p, i)
+                put(y, p, i, ld(y, p, i) + dt * ld(v, p, i)
+                    + ((0.5 + psi) * dt * dt) * ai - (psi * dt * dt) * api)
+                put(v, p, i, ld(v, p, i) + ((1.0 + phi) * dt) * ai - (phi * dt) * api)
+                put(ap, p, i, ai)
+
+        @ti.func
+        def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,
+                 t_next, dt, P, xoff):
+            zhai(model, state.y, state.v, state.a_prev, work.acc, p, s, t, dt, P, xoff)
+
+        return step
+
+    def one_step_matrix(self, Ak, Ac, dt):
+        """The matrix on ``(q, q', q''_-)`` (3n)."""
+        n = Ak.shape[0]
+        psi, phi = self.psi, self.phi
+        acc = np.hstack([-Ak, -Ac, np.zeros((n, n))])  # q'' from the state
+        I0 = np.hstack([np.eye(n), np.zeros((n, 2 * n))])
+        I1 = np.hstack([np.zeros((n, n)), np.eye(n), np.zeros((n, n))])
+        I2 = np.hstack([np.zeros((n, 2 * n)), np.eye(n)])
+        q_new = I0 + dt * I1 + (0.5 + psi) * dt**2 * acc - psi * dt**2 * I2
+        v_new = I1 + (1 + phi) * dt * acc - phi * dt * I2
+        return np.vstack([q_new, v_new, acc])
 
 
 INTEGRATORS: dict[str, Integrator] = {"rk4": RK4(), "zhai": Zhai()}
@@ -333,25 +535,13 @@ def amplification_matrix(M: np.ndarray, C: np.ndarray, K: np.ndarray,
                          integrator: str | Integrator, dt: float) -> np.ndarray:
     """One-step matrix of ``integrator`` on ``M q'' + C q' + K q = 0``.
 
-    The state is ``(q, q')`` for RK4 (2n) and ``(q, q', q''_-)`` for Zhai (3n).
+    The state is ``(q, q')`` for RK4 (2n) and ``(q, q', q''_-)`` for Zhai (3n):
+    :meth:`Integrator.one_step_matrix` of ``M^-1 K`` and ``M^-1 C``.
     """
     integ = get_integrator(integrator)
-    n = M.shape[0]
     Ak = np.linalg.solve(M, K)
     Ac = np.linalg.solve(M, C)
-    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Ak, -Ac]])
-    if integ.name == "rk4":
-        Z = A * dt
-        eye = np.eye(2 * n)
-        return eye + Z @ (eye + Z / 2 @ (eye + Z / 3 @ (eye + Z / 4)))
-    psi, phi = integ.psi, integ.phi
-    acc = np.hstack([-Ak, -Ac, np.zeros((n, n))])  # q'' from the state
-    I0 = np.hstack([np.eye(n), np.zeros((n, 2 * n))])
-    I1 = np.hstack([np.zeros((n, n)), np.eye(n), np.zeros((n, n))])
-    I2 = np.hstack([np.zeros((n, 2 * n)), np.eye(n)])
-    q_new = I0 + dt * I1 + (0.5 + psi) * dt**2 * acc - psi * dt**2 * I2
-    v_new = I1 + (1 + phi) * dt * acc - phi * dt * I2
-    return np.vstack([q_new, v_new, acc])
+    return integ.one_step_matrix(Ak, Ac, dt)
 
 
 def spectral_radius(lin: LinearSystem, integrator: str | Integrator, dt: float) -> float:

@@ -1,10 +1,14 @@
 """Numpy reference integrator, vectorised over realisations (small cases, tests).
 
-Same interface and the same update formulas as :func:`taichi_rail.kernels.advance`; it pins
-the Taichi kernel to round-off in the tests and is the numpy peer of the benchmarks.
+Same interface and the same update formulas as :func:`taichi_rail.kernels.advance` (each
+integrator's :meth:`~taichi_rail.integrators.Integrator.numpy_step`, the twin of the Taichi
+stage code it gives the kernel); it pins the Taichi kernel to round-off in the tests and is
+the numpy peer of the benchmarks.
 """
 
 from __future__ import annotations
+
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -46,37 +50,20 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     y, v, ap = y.copy(), v.copy(), ap.copy()
     for k in range(steps):
         s = state.step + k
-        t = s * dt
         t_next = (s + 1) * dt
         off = model.window_offset(s, dt)
         if s > 0 and off != model.window_offset(s - 1, dt):
             nv = model.n_v
             model.mesh.shift(y[:, nv:], v[:, nv:], ap[:, nv:])
 
-        def acc(y, v, P, t, off=off):
+        def accel(y, v, P, t, off=off):
             return model.acceleration(y, v, P, t, sc, off)
 
         def force(y, t, off=off):
             return contact_forces(model, y, profiles, t, off)
 
-        a1 = acc(y, v, P, t)
-        if integ.name == "rk4":
-            h = 0.5 * dt
-            y2, v2 = y + h * v, v + h * a1
-            a2 = acc(y2, v2, force(y2, t + h), t + h)
-            y3, v3 = y + h * v2, v + h * a2
-            a3 = acc(y3, v3, force(y3, t + h), t + h)
-            y4, v4 = y + dt * v3, v + dt * a3
-            a4 = acc(y4, v4, force(y4, t_next), t_next)
-            y = y + (dt / 6.0) * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + (dt / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        else:
-            if s == 0:
-                ap = a1
-            psi, phi = integ.psi, integ.phi
-            y = y + dt * v + ((0.5 + psi) * dt * dt) * a1 - (psi * dt * dt) * ap
-            v = v + ((1.0 + phi) * dt) * a1 - (phi * dt) * ap
-            ap = a1
+        y, v, ap = integ.numpy_step(SimpleNamespace(accel=accel, contact=force), s, dt,
+                                    y, v, ap, P)
         P = force(y, t_next)
         records.update(s + 1, P, model.static_loads, dt,
                        model.rail_displacement(y, t_next, off),
