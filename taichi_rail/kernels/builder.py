@@ -1,0 +1,333 @@
+"""The kernel builder: one ensemble kernel, specialised at compile time per
+:class:`~taichi_rail.kernels.contract.KernelShape`.
+
+The kernel body is written once (:func:`build`): the contact law, the vehicle's equations,
+the records and the time loop; the track's code comes from its hook
+(:class:`~taichi_rail.kernels.contract.TrackHook`) and the step's from the integrator
+(:meth:`taichi_rail.integrators.Integrator.taichi_step`), both spliced in as ``@ti.func``.
+Everything compile-time (DOF counts, bandwidths, wheels, which DOFs the wheels sit on, the
+vehicle matrices' sparsity, Hertz law, integrator, pack size ``L``) is a Python constant
+there, so the small vehicle matrix-vector products and the band offsets unroll; the loops
+over DOFs do not. A kernel is compiled once per shape (and cached on disk by Taichi).
+"""
+
+# No `from __future__ import annotations`: Taichi reads the annotations at run time.
+
+from types import SimpleNamespace
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..initial_state import EnsembleModel
+from ..integrators import Integrator, get_integrator
+from ..packs import check_pack, pack_functions
+from ..records import ABOVE, COUNT, LOSS, MAX, MIN, RAIL_MAX, SUM, SUMSQ, UPCROSS
+from .banded import BandedTrackHook
+from .contract import (
+    UNROLL_WHEELS,
+    ExcitationData,
+    KernelScalars,
+    KernelShape,
+    RecordData,
+    StateData,
+    TrackHook,
+    VehicleData,
+    WheelData,
+)
+from .mesh import MeshTrackHook
+
+
+class EnsembleKernel:
+    """A compiled ensemble kernel and the Taichi types of its argument groups.
+
+    Attributes
+    ----------
+    kernel: the ``@ti.kernel`` ``kernel(state, work, model, records, *scalars)``
+        (:class:`~taichi_rail.kernels.contract.KernelScalars`).
+    types: the argument pack types ``state``, ``work`` (the integrator's work arrays),
+        ``model`` (nested: ``vehicle``, ``wheels``, ``track``, ``excitation``, whose types
+        are there too) and ``records``.
+    work: the names of the work arrays (:attr:`~taichi_rail.integrators.Integrator.work`).
+    """
+
+    def __init__(self, kernel: Any, types: SimpleNamespace, work: tuple[str, ...]) -> None:
+        self.kernel, self.types, self.work = kernel, types, work
+
+    def __call__(self, state: StateData, work: dict[str, np.ndarray], vehicle: VehicleData,
+                 wheels: WheelData, track: Any, excitation: ExcitationData,
+                 records: RecordData, scalars: KernelScalars) -> None:
+        """Run the kernel on the groups (pack-layout arrays, updated in place)."""
+        T = self.types
+        model = T.model(vehicle=vehicle.argpack(T.vehicle), wheels=wheels.argpack(T.wheels),
+                        track=track.argpack(T.track),
+                        excitation=excitation.argpack(T.excitation))
+        self.kernel(state.argpack(T.state), T.work(**work), model, records.argpack(T.records),
+                    *scalars.arguments())
+
+
+class KernelModel(NamedTuple):
+    """The kernel's model inside Taichi scope (a compile-time bundle, ``ti.static``): the
+    argument packs of the vehicle, the wheels, the track and the excitation and the scalars
+    of the contact law (:class:`~taichi_rail.kernels.contract.KernelScalars`), passed as one
+    ``ti.template()`` parameter to the ``@ti.func`` that need them."""
+
+    vehicle: Any
+    wheels: Any
+    track: Any
+    excitation: Any
+    x0: Any
+    speed: Any
+    inv_dx: Any
+    c_H: Any
+
+
+_KERNELS: dict[KernelShape, EnsembleKernel] = {}
+
+
+def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
+    """Compile (lazily, on first call) the kernel for ``shape``."""
+    import taichi as ti
+
+    from .. import backend
+
+    backend.ensure()
+    nw, nt = shape.n_w, hook.n_t
+    nv = shape.n_v  # 0 for moving forces
+    n = nv + nt
+    linear = shape.linear
+    prescribed = shape.prescribed
+    any_flat = shape.flats
+    unroll = hook.unroll_contact and nw <= UNROLL_WHEELS
+    pattern_kc, pattern_w = shape.pattern_kc, shape.pattern_w
+    if not pattern_kc:  # no pattern given: dense
+        pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
+        pattern_w = tuple(tuple(range(nw)) for _ in range(nv))
+    L = shape.pack
+    pk = pack_functions(ti, L)
+    ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
+    row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
+    splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
+    rail, track_accel, track_record, window, shift = hook.functions(ti, pk)
+    wbay = hook.window_bay
+    f64 = ti.f64
+    integ = shape.integrator
+    types = SimpleNamespace(
+        state=StateData.taichi_type(ti, pk), vehicle=VehicleData.taichi_type(ti, pk),
+        wheels=WheelData.taichi_type(ti, pk), track=hook.data_type.taichi_type(ti, pk),
+        excitation=ExcitationData.taichi_type(ti, pk), records=RecordData.taichi_type(ti, pk),
+        work=ti.types.argpack(**{name: pk.pack_array(2) for name in integ.work}))
+    # nested in one argument pack: Taichi 1.7.4 mixes up the ndarrays of two top-level
+    # argument packs that have a member of the same name (vehicle.gravity, track.gravity),
+    # not those of nested ones
+    types.model = ti.types.argpack(vehicle=types.vehicle, wheels=types.wheels,
+                                   track=types.track, excitation=types.excitation)
+    top = [*types.state.members, *types.work.members, *types.records.members]
+    if len(set(top)) != len(top):
+        raise ValueError(f"the state, work and record arrays need distinct names: {top}")
+    State, Work, Model, Recording = types.state, types.work, types.model, types.records
+
+    @ti.func
+    def profile_at(prof: ti.template(), p, s):
+        # Catmull-Rom, identical to initial_state.catmull_rom; the grid index is the pack's
+        npts = prof.shape[1]
+        i = ti.max(1, ti.min(ti.cast(ti.floor(s), ti.i32), npts - 3))
+        f = s - ti.cast(i, f64)
+        p0, p1, p2, p3 = ld(prof, p, i - 1), ld(prof, p, i), ld(prof, p, i + 1), ld(prof, p, i + 2)
+        return p1 + 0.5 * f * ((p2 - p0) + f * ((2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3)
+                                                + f * (3.0 * (p1 - p2) + p3 - p0)))
+
+    @ti.func
+    def flat_depth(p, j, t, c, fp: ti.template(), fc: ti.template()):
+        # wheel flat radius reduction (defects.wheel_flat_depth): fc[j] = (L, d, 2 pi r)
+        # (excitation.flat_shape), fp the phases (excitation.flat_phase); the phase differs
+        # across a pack, so a select, not a branch
+        x = c * t - ld(fp, p, j)
+        sm = x - fc[j, 2] * ti.floor(x / fc[j, 2])
+        dip = 0.5 * fc[j, 1] * (1.0 - vcos(2.0 * 3.141592653589793 * sm / fc[j, 0]))
+        return ti.select((x >= 0.0) & (sm < fc[j, 0]), dip, 0.0)
+
+    @ti.func
+    def contact(model: ti.template(), u: ti.template(), t, p, xoff):
+        # the contact forces (wheel, pack) of the state u at time t (the scalars are copied
+        # here, outside the wheel loop, as the kernel has always done: where they are
+        # loaded decides fast-math's grouping, hence the last bits)
+        return contact_forces(u, t, p, model.wheels, model.excitation, model.track, model.x0,
+                              model.speed, model.inv_dx, model.c_H, xoff)
+
+    @ti.func
+    def contact_forces(u: ti.template(), t, p, wheels: ti.template(),
+                       excitation: ti.template(), track: ti.template(), x0, c, inv_dx, cH,
+                       xoff):
+        # the contact forces (wheel, pack) for the state u (pack layout, every DOF): a
+        # run-time loop over the wheels (the per-wheel code is not unrolled, which bounds
+        # the compile time of trains), unrolled for up to UNROLL_WHEELS wheels on a track
+        # whose rail is cheap to evaluate (faster). The two loops stay apart: one loop over
+        # j = outer * inner + i serving both gave the same forces only to round-off
+        # (fast-math contracts it differently), and results are kept bit for bit
+        P = ti.Matrix.zero(f64, nw, L)
+        if ti.static(unroll):
+            for j in ti.static(range(nw)):
+                set_row_at(P, j, contact_force(u, t, p, j, wheels, excitation, track, x0, c,
+                                               inv_dx, cH, xoff))
+        else:
+            for j in range(nw):
+                set_row_at(P, j, contact_force(u, t, p, j, wheels, excitation, track, x0, c,
+                                               inv_dx, cH, xoff))
+        return P
+
+    @ti.func
+    def contact_force(u: ti.template(), t, p, j, wheels: ti.template(),
+                      excitation: ti.template(), track: ti.template(), x0, c, inv_dx, cH,
+                      xoff):
+        # wheel j's contact force [N] on every realisation of pack p (an L-vector)
+        Pj = splat(wheels.static_load[j])
+        if ti.static(not prescribed):
+            X = x0 + c * t + wheels.x[j]
+            d = (ld(u, p, wheels.dof[j])
+                 - profile_at(excitation.profile, p, X * inv_dx)
+                 - rail(u, p, j, c * t + wheels.x[j] - xoff, track))
+            if ti.static(any_flat):  # 0 on the wheels without one (flat_shape[j] = 0)
+                d = d - flat_depth(p, j, t, c, excitation.flat_phase,
+                                   excitation.flat_shape)
+            if ti.static(linear):
+                Pj = wheels.static_load[j] + wheels.k_H[j] * (d - wheels.delta_s[j])
+            else:
+                dd = ti.max(d, 0.0)
+                Pj = cH * dd * vsqrt(dd)
+        return Pj
+
+    @ti.func
+    def positions(t, c, wx: ti.template(), xoff):
+        xs = ti.Vector.zero(f64, nw)
+        for j in ti.static(range(nw)):
+            xs[j] = c * t + wx[j] - xoff
+        return xs
+
+    @ti.func
+    def vehicle_accel(u: ti.template(), ud: ti.template(), p, P, vehicle: ti.template(),
+                      out: ti.template()):
+        # the vehicle DOFs' accelerations into out[p, 0 ... n_v - 1]. Only the nonzero
+        # entries are generated (their pattern is compile-time): a train's vehicles are
+        # uncoupled and a diagonal mass puts each contact force on its wheel alone, so a
+        # dense unrolling would grow as n_v² and compile for minutes; skipping a zero term
+        # changes no bit of the result
+        if ti.static(nv > 0):
+            for i in ti.static(range(nv)):
+                acc = splat(vehicle.gravity[i])
+                for k in ti.static(pattern_kc[i]):
+                    acc = acc - (vehicle.A_K[i, k] * ld(u, p, k)
+                                 + vehicle.A_C[i, k] * ld(ud, p, k))
+                for j in ti.static(pattern_w[i]):
+                    acc = acc - vehicle.W[i, j] * row(P, j)
+                put(out, p, i, acc)
+
+    @ti.func
+    def accel(model: ti.template(), u: ti.template(), ud: ti.template(), p, P, t, xoff,
+              out: ti.template()):
+        # every DOF's acceleration under the contact forces P at time t: the vehicle's, then
+        # the track's (its hook)
+        vehicle_accel(u, ud, p, P, model.vehicle, out)
+        track_accel(u, ud, p, P, positions(t, model.speed, model.wheels.x, xoff), model.track,
+                    out)
+
+    integrator_step = integ.taichi_step(ti, pk, n, SimpleNamespace(accel=accel,
+                                                                   contact=contact))
+
+    @ti.func
+    def record_wheels(P, y: ti.template(), stats: ti.template(), p, t_next, c, dt, level,
+                      ps: ti.template(), wx: ti.template(), xoff, track: ti.template()):
+        # the running reductions of every wheel, in place in ``stats`` (records.stats, pack
+        # layout; ps: the static loads, wx: the wheel positions); selects, not branches
+        # (this block is unrolled for every wheel)
+        for j in ti.static(range(nw)):
+            Pj = row(P, j)
+            dP = Pj - ps[j]
+            put4(stats, p, j, COUNT, ld4(stats, p, j, COUNT) + 1.0)
+            put4(stats, p, j, SUM, ld4(stats, p, j, SUM) + dP)
+            put4(stats, p, j, SUMSQ, ld4(stats, p, j, SUMSQ) + dP * dP)
+            put4(stats, p, j, MAX, ti.max(ld4(stats, p, j, MAX), Pj))
+            put4(stats, p, j, MIN, ti.min(ld4(stats, p, j, MIN), Pj))
+            put4(stats, p, j, LOSS, ld4(stats, p, j, LOSS) + ti.select(Pj <= 0.0, dt, 0.0))
+            above = ti.select(dP > level, 1.0, 0.0)
+            was = ld4(stats, p, j, ABOVE)
+            put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
+                 + ti.select((above == 1.0) & (was == 0.0), 1.0, 0.0))
+            put4(stats, p, j, ABOVE, above)
+            put4(stats, p, j, RAIL_MAX,
+                 ti.max(ld4(stats, p, j, RAIL_MAX),
+                        rail(y, p, j, c * t_next + wx[j] - xoff, track)))
+
+    @ti.kernel
+    def kernel(state: State, work: Work, model: Model, records: Recording, first: ti.i32,
+               count: ti.i32, dt: f64, x0: f64, speed: f64, inv_dx: f64, c_H: f64,
+               record_from: ti.i32, record_to: ti.i32, level: f64, every: ti.i32,
+               n_keep: ti.i32):
+        for p in range(state.y.shape[0]):
+            case = ti.static(KernelModel(model.vehicle, model.wheels, model.track,
+                                         model.excitation, x0, speed, inv_dx, c_H))
+            # every DOF of the pack lives in the pack-layout arrays (vector loads and
+            # stores, L1-resident); the contact forces in a register matrix (wheel, pack)
+            P = ti.Matrix.zero(f64, nw, L)
+            for j in ti.static(range(nw)):
+                set_row(P, j, ld(state.force, p, j))
+            for k in range(count):
+                s = first + k
+                t = ti.cast(s, f64) * dt
+                t_next = ti.cast(s + 1, f64) * dt
+                kw = window(s, dt, speed, case.track)
+                if kw != window(s - 1, dt, speed, case.track) and s > 0:
+                    shift(state.y, state.v, state.a_prev, p, case.track)
+                xoff = ti.cast(kw, f64) * wbay
+                integrator_step(case, state, work, p, s, t, t_next, dt, P, xoff)
+                P = contact(case, state.y, t_next, p, xoff)
+                if s + 1 >= record_from and s + 1 < record_to:
+                    record_wheels(P, state.y, records.stats, p, t_next, speed, dt, level,
+                                  case.wheels.static_load, case.wheels.x, xoff, case.track)
+                    track_record(state.y, state.v, p,
+                                 positions(t_next, speed, case.wheels.x, xoff), case.track,
+                                 records.track)
+                if p * L < n_keep and (s + 1) % every == 0:
+                    kh_idx = (s + 1) // every - 1
+                    if kh_idx < records.history.shape[1]:
+                        for l in ti.static(range(L)):
+                            if p * L + l < n_keep:
+                                for j in ti.static(range(nw)):
+                                    records.history[p * L + l, kh_idx, j] = P[j, l]
+            for j in ti.static(range(nw)):
+                put(state.force, p, j, row(P, j))
+
+    return EnsembleKernel(kernel, types, integ.work)
+
+
+def kernel_for(model: EnsembleModel, integrator: str | Integrator,
+               hook: TrackHook | None = None, flats: tuple[bool, ...] | None = None,
+               pack: int | None = None) -> tuple[EnsembleKernel, TrackHook]:
+    """The (cached) compiled kernel and the hook for ``model`` (an
+    :class:`~taichi_rail.initial_state.EnsembleModel` or a
+    :class:`~taichi_rail.fixed_mesh.MeshEnsembleModel`) and ``integrator``; ``flats``: which
+    wheels carry a wheel flat; ``pack``: realisations per lane (``None``: the backend's,
+    :func:`taichi_rail.backend.pack_size`)."""
+    from .. import backend
+
+    integ = get_integrator(integrator)
+    if hook is None:
+        hook = MeshTrackHook(model) if hasattr(model, "mesh") else BandedTrackHook(model)
+    if pack is None:
+        pack = backend.pack_size(model.n_w)
+    pack = check_pack(pack)
+    shape = KernelShape(n_v=model.n_v, n_w=model.n_w,
+                        track=hook.key,
+                        linear=model.linear, integrator=integ,
+                        flats=bool(flats is not None and any(flats)),
+                        prescribed=bool(getattr(model, "prescribed", False)),
+                        pattern_kc=_pattern((np.asarray(model.A_K) != 0)
+                                            | (np.asarray(model.A_C) != 0)),
+                        pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack)
+    if shape not in _KERNELS:
+        _KERNELS[shape] = build(shape, hook)
+    return _KERNELS[shape], hook
+
+
+def _pattern(nonzero: np.ndarray) -> tuple[tuple[int, ...], ...]:
+    """Per row, the columns of ``nonzero`` (bool, 2-D) that are True."""
+    return tuple(tuple(int(k) for k in np.flatnonzero(row)) for row in nonzero)

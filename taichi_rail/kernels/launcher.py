@@ -1,0 +1,95 @@
+"""The launcher: :func:`advance` takes the public ``(R, ...)`` arrays, lays them out in
+packs, runs the compiled kernel and copies the results back."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..initial_state import EnsembleModel, EnsembleState, ProfileGrid
+from ..integrators import Integrator, get_integrator
+from ..packs import aligned_zeros, check_pack, from_packs, padded
+from ..records import Records
+from .builder import kernel_for
+from .contract import (
+    ExcitationData,
+    KernelScalars,
+    RecordData,
+    StateData,
+    TrackHook,
+    VehicleData,
+    WheelData,
+    f64,
+    i32,
+)
+
+
+def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
+            records: Records, profiles: ProfileGrid, *, steps: int, dt: float,
+            hook: TrackHook | None = None, pack: int | None = None) -> None:
+    """Advance ``state`` by ``steps`` steps of ``dt`` [s] in place with the Taichi kernel.
+
+    Same arguments and results as :func:`taichi_rail.reference.advance` (to round-off).
+    Call it repeatedly (segments) to show progress: segmenting does not change the result.
+    The arrays of ``state``, ``records`` and ``profiles`` must be C-contiguous float64
+    (they are when built by this package); they are updated in place. ``pack``:
+    realisations per parallel lane (:mod:`taichi_rail.packs`; ``None``: the backend's
+    choice); it changes round-off only, never which realisation gets which result.
+    """
+    if steps <= 0:
+        return
+    from .. import backend
+
+    integ = get_integrator(integrator)
+    L = backend.pack_size(model.n_w) if pack is None else check_pack(pack)
+    kernel, hook = kernel_for(model, integ, hook, profiles.flat_wheels(model.n_w), L)
+    keep = records.history.shape[0] if records.history.shape[1] else 0
+    hist = records.history if keep else np.zeros((1, 1, model.n_w))  # kernel needs an array
+    for name, arr in (("state.y", state.y), ("state.v", state.v), ("state.a_prev", state.a_prev),
+                      ("state.force", state.force), ("records.stats", records.stats),
+                      ("records.history", hist), ("profiles.values", profiles.values)):
+        if arr.dtype != np.float64 or not arr.flags.c_contiguous:
+            raise ValueError(f"{name} must be a C-contiguous float64 array")
+    R = state.y.shape[0]
+    if profiles.values.shape[0] != R or records.stats.shape[0] != R:
+        raise ValueError(f"state, profiles and records must have the same realisations: "
+                         f"{R}, {profiles.values.shape[0]}, {records.stats.shape[0]}")
+    profiles.check_covers(model, (state.step + steps) * dt)
+    track = hook.data(model, state).in_packs(L)
+    ts = records.track
+    if ts.shape != (R, hook.n_ts) or ts.dtype != np.float64 or not ts.flags.c_contiguous:
+        raise ValueError(f"records.track must be a C-contiguous float64 array of shape "
+                         f"{(R, hook.n_ts)}, not {ts.shape}")
+    fp, fc = profiles.flat_arrays(R, model.n_w)
+    if model.n_v:
+        vehicle = VehicleData(A_K=f64(model.A_K), A_C=f64(model.A_C), gravity=f64(model.g_v),
+                              W=f64(model.W))
+    else:  # moving forces: no vehicle DOFs (the kernel needs non-empty arrays)
+        vehicle = VehicleData(A_K=np.zeros((1, 1)), A_C=np.zeros((1, 1)), gravity=np.zeros(1),
+                              W=np.zeros((1, model.n_w)))
+    wheels = WheelData(x=f64(model.wheel_x), dof=i32(model.wheel_dofs),
+                       static_load=f64(model.static_loads), k_H=f64(model.k_H),
+                       delta_s=f64(model.delta_s))
+    excitation = ExcitationData(profile=profiles.values, flat_phase=fp,
+                                flat_shape=fc).in_packs(L)
+    # per-realisation arrays in the pack layout (R / L, ..., L); the state and the records
+    # are copied back after the call (the arrays the kernel writes fill whole cache lines
+    # per pack: no false sharing)
+    packed_state = StateData(y=state.y, v=state.v, a_prev=state.a_prev,
+                             force=state.force).in_packs(L, own_lines=True)
+    packed_records = RecordData(stats=records.stats, track=ts,
+                                history=hist).in_packs(L, own_lines=True)
+    scalars = KernelScalars(first=state.step, count=steps, dt=dt, x0=profiles.x0,
+                            speed=model.speed, inv_dx=1.0 / profiles.dx, c_H=model.c_H,
+                            record_from=records.record_from, record_to=records.record_to,
+                            level=records.level, every=records.every, n_keep=keep)
+    # the integrator's work arrays (stage states, accelerations, ...) of every DOF, as wide
+    # as the packed state
+    width = packed_state.y.shape[1]
+    work = {name: aligned_zeros((padded(R, L) // L, width, L)) for name in kernel.work}
+    kernel(packed_state, work, vehicle, wheels, track, excitation, packed_records, scalars)
+    for packed, public, names in ((packed_state, state, ("y", "v", "a_prev", "force")),
+                                  (packed_records, records, ("stats", "track"))):
+        for name in names:
+            arr = getattr(public, name)
+            arr[...] = from_packs(getattr(packed, name), R, arr.shape[1:])
+    state.step += steps

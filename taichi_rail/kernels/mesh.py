@@ -1,0 +1,269 @@
+"""The fixed-mesh track hook (:class:`MeshTrackHook`): ``fe-discrete``, the bridge and the
+track on a bridge (:mod:`taichi_rail.fixed_mesh`)."""
+
+# No `from __future__ import annotations`: Taichi reads the annotations at run time.
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..initial_state import to_band
+from .contract import KernelData, TrackHook, f64, i32, kernel_field
+
+X_OFFSET, INV_LENGTH, WINDOW_BAY = range(3)
+"""Entries of :attr:`MeshTrackData.geometry`: ``x_lead0 - x_start`` [m], one over the
+element length [1/m], the bay of a moving window [m] (1 without one)."""
+
+K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(4)
+"""Entries of :attr:`MeshTrackData.supports`: pad and ballast stiffness and damping
+[N/m, N s/m, N/m, N s/m]."""
+
+
+@dataclass
+class MeshTrackData(KernelData):
+    """The arrays of a track on a fixed mesh (:class:`~taichi_rail.fixed_mesh.FixedMesh`).
+
+    Attributes
+    ----------
+    K, C: the banded stiffness [N/m] and damping [N s/m] (n_t, 2 p + 1).
+    cholesky: the banded Cholesky storage of the mass, :meth:`FixedMesh.cholesky_band`.
+    rest: the rest state of a track DOF (n_t,) [m, rad] (the far bay of a moving window).
+    gravity: the own-weight loads (n_t,) [N].
+    shape: element shape functions ``N_k(xi) = sum_q shape[k, q] xi^q`` (4, 4) [-, m].
+    moment_a, moment_b: the sagging moment ``M(xi) = sum_k (a_k + b_k xi) u_k`` (4,) each.
+    geometry: where the wheels are on the mesh (3,), entries :data:`X_OFFSET`,
+        :data:`INV_LENGTH`, :data:`WINDOW_BAY`.
+    supports: the support elements' constants (4,), entries :data:`K_PAD` ...
+        :data:`C_BALLAST`.
+    recorded: the supports ``recorded[0] <= s < recorded[1]`` whose forces are recorded.
+    element_dofs: the element DOFs (n_e, 4), -1 where constrained.
+    support_dofs: per support, its rail and sleeper DOFs (n_s, 2).
+    probe_dofs, probe_weights: per probe the DOFs (-1: unused) and their weights
+        (n_probe, width).
+    ballast: per realisation and support the ballast factor (R, n_s) [-] (0: a hung
+        sleeper).
+
+    The arrays of supports and probes have one unused row where there are none.
+    """
+
+    K: np.ndarray = kernel_field("f64", 2)
+    C: np.ndarray = kernel_field("f64", 2)
+    cholesky: np.ndarray = kernel_field("f64", 2)
+    rest: np.ndarray = kernel_field("f64", 1)
+    gravity: np.ndarray = kernel_field("f64", 1)
+    shape: np.ndarray = kernel_field("f64", 2)
+    moment_a: np.ndarray = kernel_field("f64", 1)
+    moment_b: np.ndarray = kernel_field("f64", 1)
+    geometry: np.ndarray = kernel_field("f64", 1)
+    supports: np.ndarray = kernel_field("f64", 1)
+    recorded: np.ndarray = kernel_field("i32", 1)
+    element_dofs: np.ndarray = kernel_field("i32", 2)
+    support_dofs: np.ndarray = kernel_field("i32", 2)
+    probe_dofs: np.ndarray = kernel_field("i32", 2)
+    probe_weights: np.ndarray = kernel_field("f64", 2)
+    ballast: np.ndarray = kernel_field("pack", 2)
+
+
+class MeshTrackHook(TrackHook):
+    """A track on a fixed mesh (:class:`~taichi_rail.fixed_mesh.FixedMesh`): consistent banded
+    mass solved per stage by its banded Cholesky factor, banded linear ``K`` and ``C``, the
+    support elements (pads, sleepers' ballast; per-realisation ballast factors; no tension
+    with lift-off) in a loop over sleepers, and the contact points moving over the mesh
+    through the element shape functions. Arrays: :class:`MeshTrackData`. Compile time: n_t,
+    p, n_e, n_s, lift-off, the probes' sizes, the moving window.
+    """
+
+    data_type = MeshTrackData
+
+    def __init__(self, model: Any) -> None:
+        m = model.mesh
+        self.n_v, self.n_t, self.band = model.n_v, m.n_t, m.band
+        self.n_e, self.n_s = m.n_e, m.n_s
+        self.n_probe = len(m.probes)
+        self.width = max([4] + [len(d) for _, d, _ in m.probes])
+        self.n_ts = 3 + self.n_probe
+        self.lift_off = bool(m.lift_off)
+        self.window_bay = float(m.window_bay)
+        self.window_dofs = int(m.window_dofs)
+        self.damped = bool(np.any(m.C))  # fe-discrete: the rail alone has no damping
+        self.key = ("mesh", self.n_v, self.n_t, self.band, self.n_e, self.n_s,
+                    self.n_probe, self.width, self.lift_off, model.n_w, self.window_bay > 0,
+                    self.window_dofs, self.damped)
+        self.n_w = model.n_w
+
+    def data(self, model: Any, state: Any) -> MeshTrackData:
+        """The arrays for ``model``; the ballast factors are ``state.support`` where given
+        (else 1)."""
+        m = model.mesh
+        R = state.y.shape[0]
+        W = self.width
+        support_dofs = np.zeros((max(self.n_s, 1), 2), dtype=np.int32)
+        support_dofs[:self.n_s] = m.support_dofs
+        probe_dofs = np.full((max(self.n_probe, 1), W), -1, dtype=np.int32)
+        probe_weights = np.zeros((max(self.n_probe, 1), W))
+        for k, (_, dofs, w) in enumerate(m.probes):
+            probe_dofs[k, :len(dofs)] = dofs
+            probe_weights[k, :len(w)] = w
+        kp, cp, kb, cb = m.support_constants
+        support = getattr(state, "support", None)
+        ballast = np.ones((R, max(self.n_s, 1))) if support is None else f64(support)
+        return MeshTrackData(
+            K=f64(to_band(m.K, self.band)), C=f64(to_band(m.C, self.band)),
+            cholesky=f64(m.cholesky_band()), rest=f64(m.rest_state), gravity=f64(m.gravity),
+            shape=f64(m.shape_coeffs), moment_a=f64(m.moment_coeffs[:, 0]),
+            moment_b=f64(m.moment_coeffs[:, 1]),
+            geometry=f64([model.x_lead0 - m.x_start, 1.0 / m.element_length,
+                          m.window_bay if m.window_bay > 0 else 1.0]),
+            supports=f64([kp, cp, kb, cb]), recorded=i32(m.record_sleepers),
+            element_dofs=i32(m.element_dofs), support_dofs=support_dofs,
+            probe_dofs=probe_dofs, probe_weights=probe_weights, ballast=ballast)
+
+    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+        nv, nt, p, ne, ns = self.n_v, self.n_t, self.band, self.n_e, self.n_s
+        nprobe, lift, nw, width = self.n_probe, self.lift_off, self.n_w, self.width
+        windowed, wd_dofs = self.window_bay > 0, self.window_dofs
+        damped = self.damped
+        f64_ = ti.f64
+        ld, put, add, splat = pk.ld, pk.put, pk.add, pk.splat
+
+        @ti.func
+        def locate(x, track: ti.template()):
+            # element (clamped to the mesh), local coordinate and 1.0 / 0.0 for on / off the
+            # mesh, branch-free: every wheel's code is unrolled in several places, and
+            # selects instead of branches keep the kernel's compile time down. The wheel
+            # positions are shared by a pack, so this is scalar code.
+            s = (x + track.geometry[X_OFFSET]) * track.geometry[INV_LENGTH]
+            e = ti.cast(ti.floor(s), ti.i32)
+            xi = s - ti.cast(e, f64_)
+            on = ti.select((e >= 0) & (e < ne), 1.0, 0.0)
+            return ti.max(0, ti.min(ne - 1, e)), xi, on
+
+        @ti.func
+        def weight(k: ti.template(), e, xi, on, track: ti.template()):
+            # the element's DOF k (0 where constrained) and its shape-function weight (0
+            # there and off the mesh)
+            d = track.element_dofs[e, k]
+            return ti.max(d, 0), shape(k, xi, track) * ti.select(d >= 0, on, 0.0)
+
+        @ti.func
+        def shape(k: ti.template(), xi, track: ti.template()):
+            return track.shape[k, 0] + xi * (track.shape[k, 1] + xi * (
+                track.shape[k, 2] + xi * track.shape[k, 3]))
+
+        @ti.func
+        def rail(u: ti.template(), r, j, xj, track: ti.template()):
+            w = splat(0.0)
+            e, xi, on = locate(xj, track)
+            for k in ti.static(range(4)):
+                d, wk = weight(k, e, xi, on, track)
+                w += wk * ld(u, r, nv + d)
+            return w
+
+        @ti.func
+        def support(u: ti.template(), ud: ti.template(), r, s, track: ti.template()):
+            rd = nv + track.support_dofs[s, 0]
+            zd = nv + track.support_dofs[s, 1]
+            uz = ld(u, r, zd)
+            vz = ld(ud, r, zd)
+            dp = ld(u, r, rd) - uz
+            fp = track.supports[K_PAD] * dp + track.supports[C_PAD] * (ld(ud, r, rd) - vz)
+            factor = ld(track.ballast, r, s)
+            fb = factor * (track.supports[K_BALLAST] * uz + track.supports[C_BALLAST] * vz)
+            if ti.static(lift):
+                # no tension in the ballast; a hung sleeper (factor 0) hangs from its pad,
+                # which then carries tension (selects: the realisations of a pack differ)
+                fp = ti.select(factor > 0.0, ti.select(dp <= 0.0, 0.0, ti.max(fp, 0.0)), fp)
+                fb = ti.select(uz <= 0.0, 0.0, ti.max(fb, 0.0))
+            return rd, zd, fp, fb
+
+        @ti.func
+        def accel(u: ti.template(), ud: ti.template(), r, P, xs, track: ti.template(),
+                  out: ti.template()):
+            for i in range(nt):
+                acc = splat(track.gravity[i])
+                for q in ti.static(range(2 * p + 1)):
+                    k = ti.max(0, ti.min(nt - 1, i - p + q)) + nv
+                    acc = acc - track.K[i, q] * ld(u, r, k)
+                    if ti.static(damped):
+                        acc = acc - track.C[i, q] * ld(ud, r, k)
+                put(out, r, nv + i, acc)
+            if ti.static(ns > 0):
+                for s in range(ns):
+                    rd, zd, fp, fb = support(u, ud, r, s, track)
+                    add(out, r, rd, 0.0 - fp)
+                    add(out, r, zd, fp - fb)
+            for j in range(nw):  # a runtime loop: the per-wheel code is not unrolled
+                e, xi, on = locate(xs[j], track)
+                Pj = pk.row_at(P, j)
+                for k in ti.static(range(4)):
+                    d, wk = weight(k, e, xi, on, track)
+                    add(out, r, nv + d, wk * Pj)
+            # M a = f by the banded Cholesky factor: forward (L z = f), then back (L^T a = z)
+            for i in range(nt):
+                acc = ld(out, r, nv + i)
+                for q in ti.static(range(p)):
+                    acc = acc - track.cholesky[i, q] * ld(out, r, nv + ti.max(0, i - p + q))
+                put(out, r, nv + i, acc * track.cholesky[i, p])
+            for ii in range(nt):
+                i = nt - 1 - ii
+                acc = ld(out, r, nv + i)
+                for q in ti.static(range(1, p + 1)):
+                    acc = acc - track.cholesky[i, p + q] * ld(out, r, nv + ti.min(nt - 1, i + q))
+                put(out, r, nv + i, acc * track.cholesky[i, p])
+
+        @ti.func
+        def record(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
+                   ts: ti.template()):
+            if ti.static(ns > 0):
+                lo = track.recorded[0]
+                hi = track.recorded[1]
+                pad_max = ld(ts, r, 0)
+                ballast_max = ld(ts, r, 1)
+                for s in range(lo, hi):
+                    rd, zd, fp, fb = support(u, ud, r, s, track)
+                    pad_max = ti.max(pad_max, fp)
+                    ballast_max = ti.max(ballast_max, fb)
+                put(ts, r, 0, pad_max)
+                put(ts, r, 1, ballast_max)
+            moment_max = ld(ts, r, 2)
+            for j in range(nw):
+                e, xi, on = locate(xs[j], track)
+                mom = splat(0.0)
+                for k in ti.static(range(4)):
+                    d = track.element_dofs[e, k]
+                    mk = (track.moment_a[k] + xi * track.moment_b[k]) * ti.select(d >= 0, on,
+                                                                                  0.0)
+                    mom += mk * ld(u, r, nv + ti.max(d, 0))
+                moment_max = ti.max(moment_max, mom)
+            put(ts, r, 2, moment_max)
+            for q in ti.static(range(nprobe)):
+                val = splat(0.0)
+                for k in ti.static(range(width)):
+                    d = track.probe_dofs[q, k]
+                    if d >= 0:
+                        val += track.probe_weights[q, k] * ld(u, r, nv + d)
+                put(ts, r, 3 + q, ti.max(ld(ts, r, 3 + q), val))
+
+        @ti.func
+        def window(s, dt, c, track: ti.template()):
+            k = 0
+            if ti.static(windowed):
+                k = ti.cast(ti.floor(ti.cast(s, f64_) * (c * dt / track.geometry[WINDOW_BAY])
+                                     + 1e-9), ti.i32)
+            return k
+
+        @ti.func
+        def shift(y: ti.template(), v: ti.template(), ap: ti.template(), r,
+                  track: ti.template()):
+            if ti.static(windowed):
+                for i in range(nt - wd_dofs):
+                    put(y, r, nv + i, ld(y, r, nv + i + wd_dofs))
+                    put(v, r, nv + i, ld(v, r, nv + i + wd_dofs))
+                    put(ap, r, nv + i, ld(ap, r, nv + i + wd_dofs))
+                for i in range(nt - wd_dofs, nt):
+                    put(y, r, nv + i, splat(track.rest[i]))
+                    put(v, r, nv + i, splat(0.0))
+                    put(ap, r, nv + i, splat(0.0))
+
+        return rail, accel, record, window, shift
