@@ -1,4 +1,4 @@
-"""Explicit time integrators, their stability limits and the time-step choice (SPEC §7, §10).
+"""Explicit time integrators, their stability limits and the time-step choice.
 
 Both integrators advance the second-order system ``M q'' + C q' + K q = f + B P(q, t)`` of the
 vehicle and the co-moving track DOFs, with the Hertz contact forces ``P`` [N] evaluated from
@@ -254,7 +254,7 @@ class RK4(Integrator):
 
 @dataclass(frozen=True)
 class Zhai(Integrator):
-    """Zhai's explicit two-step method (Zhai 1996, SPEC §10).
+    """Zhai's explicit two-step method (Zhai 1996).
 
     ``q+ = q + q' dt + (1/2 + psi) q'' dt² - psi q''_- dt²``,
     ``q'+ = q' + (1 + phi) q'' dt - phi q''_- dt``, with ``q''`` the acceleration at the start

@@ -1,4 +1,5 @@
-"""What the integrators record while they run (ARCHITECTURE "The ensemble kernel").
+"""What the integrators record while they run (:mod:`taichi_rail.kernels`,
+:mod:`taichi_rail.reference`).
 
 Per realisation and wheel the kernels keep running reductions of the contact force over the
 recording window (every step whose end time satisfies ``c t >= warmup``), in one array

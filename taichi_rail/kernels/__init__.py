@@ -1,4 +1,4 @@
-"""The Taichi ensemble kernel (docs: "The ensemble kernel").
+"""The Taichi ensemble kernel.
 
 One *pack* of ``L`` realisations per parallel lane (the outermost loop of :func:`advance`'s
 kernel), the time loop inside it (:mod:`taichi_rail.packs`: every per-realisation value is

@@ -28,11 +28,6 @@ float64 array, public layout ``(R, ...)``, given to the kernel in the pack layou
 ``(R / L, ..., L)`` of :mod:`taichi_rail.packs`. Scalars are not fields of an argument
 pack (:class:`KernelScalars`)."""
 
-MAX_ARGUMENTS = 64
-"""Taichi 1.7.4's limit on the kernel's argument elements on the CPU: every array, scalar
-and argument pack counts one (the ensemble kernel with RK4 uses 60 on a fixed mesh)."""
-
-
 def kernel_field(kind: str, ndim: int) -> Any:
     """A :class:`KernelData` field of ``kind`` (:data:`KINDS`) with ``ndim >= 1`` array axes
     (a ``pack`` field counts the axes of its public layout, realisations included)."""
@@ -47,6 +42,10 @@ class KernelData:
     """A named group of kernel arguments (subclass it, one :func:`kernel_field` per field).
 
     Array fields must be C-contiguous, of their kind's dtype, with at least one element.
+    Taichi 1.7.4 allows a kernel 64 argument elements on the CPU, every array, scalar and
+    argument pack counting one (the kernel with RK4 on a fixed mesh uses 60): a hook with
+    many small constants groups them in one array with named indices
+    (:data:`taichi_rail.kernels.mesh.X_OFFSET` ...).
     """
 
     @classmethod
