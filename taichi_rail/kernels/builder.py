@@ -13,6 +13,7 @@ over DOFs do not. A kernel is compiled once per shape (and cached on disk by Tai
 
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
 
+import gc
 from types import SimpleNamespace
 from typing import Any, NamedTuple
 
@@ -56,13 +57,29 @@ class EnsembleKernel:
     def __call__(self, state: StateData, work: dict[str, np.ndarray], vehicle: VehicleData,
                  wheels: WheelData, track: Any, excitation: ExcitationData,
                  records: RecordData, scalars: KernelScalars) -> None:
-        """Run the kernel on the groups (pack-layout arrays, updated in place)."""
+        """Run the kernel on the groups (pack-layout arrays, updated in place).
+
+        Taichi 1.7.4's launcher keeps the ndarrays of argument packs in a reference cycle
+        (a recursive closure holding its list of arrays to set), so they outlive the call
+        until the garbage collector finds it: a late collection would hold a second copy of
+        every packed array. The collector is therefore paused during the launch (nothing is
+        promoted to an old generation meanwhile) and the young generations are collected
+        after it (~0.02 ms), which frees them at once.
+        """
         T = self.types
-        model = T.model(vehicle=vehicle.argpack(T.vehicle), wheels=wheels.argpack(T.wheels),
-                        track=track.argpack(T.track),
-                        excitation=excitation.argpack(T.excitation))
-        self.kernel(state.argpack(T.state), T.work(**work), model, records.argpack(T.records),
-                    *scalars.arguments())
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            model = T.model(vehicle=vehicle.argpack(T.vehicle),
+                            wheels=wheels.argpack(T.wheels), track=track.argpack(T.track),
+                            excitation=excitation.argpack(T.excitation))
+            self.kernel(state.argpack(T.state), T.work(**work), model,
+                        records.argpack(T.records), *scalars.arguments())
+            del model
+        finally:
+            if enabled:
+                gc.enable()
+        gc.collect(1)
 
 
 class KernelModel(NamedTuple):
