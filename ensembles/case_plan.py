@@ -174,7 +174,7 @@ def hertz_limit(plan_model: Any, lin: LinearSystem | None, integrator, dt: float
     linearisation, so its numbers cannot be trusted (the runner flags it unstable). Linear
     contact and moving forces do not stiffen: the cap.
     """
-    if plan_model.linear or getattr(plan_model, "prescribed", False):
+    if plan_model.linear or plan_model.prescribed:
         return HERTZ_FACTOR_CAP
     if step_bound(plan_model, lin, integrator, HERTZ_FACTOR_CAP) >= dt:
         return HERTZ_FACTOR_CAP

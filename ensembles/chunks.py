@@ -221,7 +221,7 @@ def initial_state(model, profiles, support: np.ndarray | None = None) -> Ensembl
     R, nw = profiles.values.shape[0], model.n_w
     X0 = np.broadcast_to(profiles.x0 + model.wheel_x, (R, nw)).copy()
     xi0 = profiles.at(X0) + profiles.flat_depth(0.0)
-    if not hasattr(model, "mesh"):
+    if not model.on_fixed_mesh:
         return EnsembleState.at_rest(model, xi0)
     y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
     force = np.ascontiguousarray(model.contact_force(model.compression(y, xi0, 0.0)))

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import scipy.linalg
@@ -90,6 +91,7 @@ class MeshEnsembleModel:
     mesh: FixedMesh
     x_lead0: float
     prescribed: bool = False
+    on_fixed_mesh: ClassVar[bool] = True
 
     @property
     def n(self) -> int:

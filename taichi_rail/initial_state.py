@@ -28,6 +28,7 @@ between two nodes gets two weights).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -94,6 +95,11 @@ class EnsembleModel:
     c_H: float
     linear: bool
     speed: float
+
+    prescribed: ClassVar[bool] = False
+    """Moving forces (no vehicle DOFs) run only on fixed meshes."""
+    on_fixed_mesh: ClassVar[bool] = False
+    """The track DOFs travel with the vehicle (see :class:`IntegrableModel`)."""
 
     @property
     def n(self) -> int:
@@ -182,6 +188,35 @@ class EnsembleModel:
         return E
 
 
+class IntegrableModel(Protocol):
+    """What the integrators (the numpy reference and the Taichi kernel), the static start and
+    the runner need of a model: :class:`EnsembleModel` (co-moving tracks) and
+    :class:`~taichi_rail.fixed_mesh.MeshEnsembleModel` (fixed meshes) both are one."""
+
+    n_v: int
+    n_t: int
+    n_w: int
+    wheel_x: np.ndarray
+    static_loads: np.ndarray
+    k_H: np.ndarray
+    delta_s: np.ndarray
+    c_H: float
+    linear: bool
+    speed: float
+    prescribed: bool
+    """The contact forces are the static loads (moving forces)."""
+    on_fixed_mesh: bool
+    """The wheels move over a fixed mesh (``mesh``, time-dependent contact) rather than
+    a track whose DOFs travel with them."""
+
+    @property
+    def n(self) -> int:
+        """State size per realisation [-]."""
+
+    def contact_force(self, delta: np.ndarray) -> np.ndarray:
+        """Contact forces [N] for compressions [m] (…, n_w)."""
+
+
 def newton_converged(rel: np.ndarray, previous: np.ndarray, tol: float) -> np.ndarray:
     """Which Newton iterations (R,) have converged, from their relative steps ``rel`` and
     those of the iteration before: below ``tol``, or at the round-off floor of the solve
@@ -194,7 +229,7 @@ def hertz_force(model, delta: np.ndarray) -> np.ndarray:
     """The contact law of ``model`` (``linear``, ``static_loads``, ``k_H``, ``delta_s``,
     ``c_H``; moving forces with ``prescribed``: the loads) at compressions ``delta``
     (..., n_w) [m] -> forces [N]; the one definition both kinds of model use."""
-    if getattr(model, "prescribed", False):
+    if model.prescribed:
         return np.broadcast_to(model.static_loads, np.shape(delta)).copy()
     if model.linear:
         return model.static_loads + model.k_H * (delta - model.delta_s)
@@ -204,7 +239,7 @@ def hertz_force(model, delta: np.ndarray) -> np.ndarray:
 
 def hertz_slope(model, delta: np.ndarray) -> np.ndarray:
     """``dP/d delta`` [N/m] of :func:`hertz_force` (0 for prescribed forces)."""
-    if getattr(model, "prescribed", False):
+    if model.prescribed:
         return np.zeros(np.shape(delta))
     if model.linear:
         return np.broadcast_to(model.k_H, np.shape(delta)).copy()

@@ -418,7 +418,7 @@ def step_bound(M: np.ndarray, C: np.ndarray, K: np.ndarray,
     """
     integ = get_integrator(integrator)
     key = hashlib.sha1(b"".join(np.ascontiguousarray(a, dtype=float).tobytes()
-                                for a in (M, C, K)) + integ.name.encode()).hexdigest()
+                                for a in (M, C, K)) + repr(integ).encode()).hexdigest()
     if key in _BOUNDS:
         return _BOUNDS[key]
     lam = state_eigenvalues(M, C, K)

@@ -328,7 +328,7 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
 
     integ = get_integrator(integrator)
     if hook is None:
-        hook = MeshTrackHook(model) if hasattr(model, "mesh") else BandedTrackHook(model)
+        hook = MeshTrackHook(model) if model.on_fixed_mesh else BandedTrackHook(model)
     if pack is None:
         pack = backend.pack_size(model.n_w)
     pack = check_pack(pack)
@@ -336,7 +336,7 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
                         track=hook.key,
                         linear=model.linear, integrator=integ,
                         flats=bool(flats is not None and any(flats)),
-                        prescribed=bool(getattr(model, "prescribed", False)),
+                        prescribed=bool(model.prescribed),
                         pattern_kc=_pattern((np.asarray(model.A_K) != 0)
                                             | (np.asarray(model.A_C) != 0)),
                         pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack)
