@@ -1,4 +1,4 @@
-"""Frequency domain of the linearised vehicle-track system (thesis Ch. 3-4, SPEC §8).
+"""Frequency domain of the linearised vehicle-track system (thesis Ch. 3-4, docs/model.md §8).
 
 The same matrices as the time domain (:func:`taichi_rail.assemble`) with the Hertz law
 linearised about each wheel's static load. The irregularity under wheel ``j`` is that under
@@ -30,7 +30,7 @@ from .peaks import first_peak_exceedance, peak_count, rice_rates, spectral_param
 
 RECEPTANCES = ("infinite", "matrices")
 """Values of the ``receptance`` keyword: ``"infinite"`` (default) predicts ``beam-fd`` through
-the infinite beam's moving-load receptance (SPEC §8); ``"matrices"`` through the receptance
+the infinite beam's moving-load receptance (docs/model.md §8); ``"matrices"`` through the receptance
 of the finite-difference matrices the time domain integrates (``S^T D(omega)^-1 S``), which
 separates the FD model's error from the sampling error of a Monte Carlo run. Tracks other
 than ``beam-fd`` always use their matrices."""
@@ -70,7 +70,7 @@ def _banded_solve(mats, omega: np.ndarray) -> np.ndarray:
 def uses_analytic_receptance(track: TrackModel, receptance: str = "infinite") -> bool:
     """Whether the prediction uses a closed-form receptance instead of the track's matrices:
     a track whose ``RECEPTANCE`` is ``"infinite-beam"`` (``beam-fd``) is predicted as the
-    infinite beam (SPEC §8) unless ``receptance="matrices"``."""
+    infinite beam (docs/model.md §8) unless ``receptance="matrices"``."""
     return track.RECEPTANCE == "infinite-beam" and _check_receptance(receptance) == "infinite"
 
 
@@ -80,7 +80,7 @@ def track_receptance(track: TrackModel, omega: np.ndarray, speed: float,
     """Track receptance at the contact points, (n_omega, n_w, n_w) [m/N].
 
     Co-moving tracks use their own matrices; ``beam-fd`` uses the infinite beam's moving-load
-    receptance (SPEC §8), or its FD matrices with ``receptance="matrices"``.
+    receptance (docs/model.md §8), or its FD matrices with ``receptance="matrices"``.
     """
     omega = np.atleast_1d(np.asarray(omega, dtype=float))
     if uses_analytic_receptance(track, receptance):
@@ -193,7 +193,7 @@ def resonance_route_frequencies(lin: LinearSystem, track: TrackModel | None = No
 
 @dataclass(frozen=True)
 class WheelPrediction:
-    """Frequency-domain statistics of one wheel's contact force (CONTRACT ``predicted``).
+    """Frequency-domain statistics of one wheel's contact force (docs/campaign.md, "predicted").
 
     Attributes
     ----------
@@ -224,7 +224,7 @@ class WheelPrediction:
     p_first_peak_exceeds_rice: float | None = None
 
     def to_json(self) -> dict:
-        """The CONTRACT ``predicted`` mapping (plus the Rice rates)."""
+        """The ``predicted`` mapping of docs/campaign.md (plus the Rice rates)."""
         out = {"std": self.std, "m0": self.m0, "m2": self.m2, "m4": self.m4,
                "zero_crossings_per_m": self.zero_crossings_per_m,
                "peaks_per_m": self.peaks_per_m, "bandwidth": self.bandwidth,

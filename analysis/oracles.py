@@ -1,7 +1,7 @@
 """Closed-form oracles for validating the bridge model and for design-code comparisons.
 
 Pure numpy/scipy. Every formula names its source; SI units throughout (m, s, kg, N, rad)
-unless a docstring says otherwise. Displacements are downward positive (SPEC §1).
+unless a docstring says otherwise. Displacements are downward positive (docs/model.md §1).
 
 Contents
 --------
@@ -11,10 +11,10 @@ Contents
   (:func:`fryba_impact_factor`). Sources: L. Frýba, *Vibration of Solids and Structures
   under Moving Loads*, 3rd ed., Thomas Telford 1999, §1.3 (constant force, undamped beam);
   G. B. Warburton, *The Dynamical Behaviour of Structures*, 2nd ed., Pergamon 1976;
-  SPEC §10; thesis §7.2.1.
+  docs/model.md §10; thesis §7.2.1.
 * EN 1991-2:2003 Annex C dynamic factor for real trains (:func:`en1991_phi_prime`,
   :func:`en1991_phi_double_prime`, :func:`en1991_dynamic_factor`).
-* The HSLM-A table of SPEC §10 (:data:`HSLM_A`) and the regular (intermediate-coach) axle
+* The HSLM-A table of docs/model.md §10 (:data:`HSLM_A`) and the regular (intermediate-coach) axle
   pattern of the universal trains (:func:`hslm_axle_positions`).
 * Jenkins et al. (1974) P1/P2 dipped-joint forces as printed in the thesis, eq 2.7
   (:func:`jenkins_p1_p2`).
@@ -41,7 +41,7 @@ def _modal_terms(theta: np.ndarray, alpha: float, j: np.ndarray
     ``ω_j t = j²θ/α``. The difference ``sin A − sin B`` (A = jθ, B = j²θ/α) is rewritten as
     ``2 cos((A+B)/2) sin((A−B)/2)`` so that the factor ``(j − α)`` cancels analytically;
     the result is exact for every α including the resonances α = j, where it reduces to
-    the limit ``(sin jθ − jθ cos jθ)/(2j⁴)`` (SPEC §10), and free of cancellation near them.
+    the limit ``(sin jθ − jθ cos jθ)/(2j⁴)`` (docs/model.md §10), free of cancellation near them.
 
     Parameters
     ----------
@@ -116,7 +116,7 @@ def fryba_series_deflection(x, t, *, load: float, speed: float, span: float, EI:
                             mu: float, terms: int = 200) -> np.ndarray:
     """Deflection of an undamped simply supported beam under a constant moving force.
 
-    Frýba (1999, §1.3; SPEC §10): a constant force ``P`` enters the beam at ``x = 0`` at
+    Frýba (1999, §1.3; docs/model.md §10): a constant force ``P`` enters the beam at ``x = 0`` at
     ``t = 0`` and moves at speed ``v``; while it is on the span (0 <= vt <= L)
 
         w(x, t) = v0 Σ_j [sin(jωt) − (α/j) sin(ω_j t)] sin(jπx/L) / (j²(j² − α²)),
@@ -158,7 +158,7 @@ def warburton_deflection(x, t, *, load: float, speed: float, span: float, EI: fl
     """First-mode (Warburton 1976) approximation: the j = 1 term of
     :func:`fryba_series_deflection` [m], including the free vibration after departure.
 
-    Check (SPEC §10, verified analytically and in the tests): at α = 0.5 the mid-span
+    Check (docs/model.md §10, verified analytically and in the tests): at α = 0.5 the mid-span
     value is ``w/v0 = (4/3)(sin θ − ½ sin 2θ)``, whose maximum is exactly √3 at θ = 2π/3,
     i.e. at vt/L = 2/3. Normalised by the true static deflection PL³/(48EI) instead of v0
     this is √3·96/π⁴ = 1.7071.
@@ -393,8 +393,8 @@ HSLM_A: dict[str, HSLMTrain] = {
         "A9": (11, 26.0, 2.0, 210.0), "A10": (11, 27.0, 2.0, 210.0),
     }.items()
 }
-"""HSLM-A1 … A10 as tabulated in SPEC §10 (intermediate coaches N, coach length D [m],
-bogie axle spacing d [m], axle force P; SPEC gives P in kN, stored here in N). The standard
+"""HSLM-A1 … A10 as tabulated in docs/model.md §10 (intermediate coaches N, coach length D [m],
+bogie axle spacing d [m], axle force P; the table gives P in kN, stored here in N). The standard
 defines them in EN 1991-2:2003 §6.4.6.1.1, Table 6.3 / Figure 6.12 (Annex E gives their
 limits of validity and the choice of the critical universal train). The table has not been
 checked here against the text of the standard."""
@@ -406,7 +406,7 @@ def hslm_axle_positions(name: str, *, intermediate_only: bool = False
 
     Only the regular part is available: the N intermediate coaches of the articulated
     train, whose N + 1 bogies (each shared by two adjacent coaches) are D apart and carry
-    two axles d apart, every axle force P (SPEC §10 table). Positions: leading axle at 0,
+    two axles d apart, every axle force P (docs/model.md §10 table). Positions: leading axle at 0,
     the others negative (behind it), so ``2(N + 1)`` axles at ``−(k D + {0, d})``,
     k = 0 … N.
 
@@ -436,7 +436,7 @@ def hslm_axle_positions(name: str, *, intermediate_only: bool = False
         raise NotImplementedError(
             f"HSLM-{name}: the power-car and end-coach axle geometry of EN 1991-2 Figure "
             "6.12 is not available in this version (not confirmed from a source); call "
-            "with intermediate_only=True for the N intermediate coaches of SPEC §10")
+            "with intermediate_only=True for the N intermediate coaches of docs/model.md §10")
     tr = HSLM_A[name]
     k = np.arange(tr.coaches + 1, dtype=float)
     pos = -np.stack([k * tr.coach_length, k * tr.coach_length + tr.bogie_axle_spacing],
@@ -449,7 +449,7 @@ def hslm_axle_positions(name: str, *, intermediate_only: bool = False
 # ---------------------------------------------------------------------------------------
 
 JENKINS_TRACK_P2 = {"M_T2": 245.0, "K_T2": 150.0e6, "C_T": 55.4e3}
-"""Track constants for the P2 force as commonly quoted (SPEC §10; Harvey, Gosling & Cope
+"""Track constants for the P2 force as commonly quoted (docs/model.md §10; Harvey, Gosling & Cope
 1993, after Jenkins et al. 1974, British Rail data for CWR on concrete sleepers): effective
 track mass M_T2 = 245 kg, track stiffness K_T2 = 150 MN/m, track damping C_T = 55.4 kN s/m,
 per wheel. Not checked here against the primary source."""

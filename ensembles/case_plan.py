@@ -15,7 +15,7 @@ of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only 
 * ``bridge``: the leading wheel starts ``run.warmup`` before the deck (on the rigid
   approach, where the vehicle settles on the irregular profile); the deck starts at 0.
   ``impact_factor`` = max mid-span deflection over the run / the maximum static mid-span
-  deflection of the same axle loads over all positions (SPEC §5.5); ``impact_factor_moment``
+  deflection of the same axle loads at all positions (docs/model.md §5.5); ``impact_factor_moment``
   the same for the mid-span moment (an added output name). With ``with_track`` (§7.4) the
   static maxima are those of the same rail–sleeper–bridge model (the rail spreads the load),
   and the wheels must stay on the rail (``run.warmup`` and ``run.distance`` are checked):

@@ -1,4 +1,4 @@
-"""The ``taichi-rail`` command line (CONTRACT.md).
+"""The ``taichi-rail`` command line (docs/campaign.md).
 
 User errors (bad campaign files, bad values) print one line naming the key, the value and
 what is allowed, and exit with code 2; no traceback.

@@ -22,7 +22,7 @@ def predict_case(case: Case) -> Prediction | None:
 
 
 def case_json(case: Case, prediction: Prediction | None) -> dict:
-    """CONTRACT mapping of a case with ``index``, ``sweep`` and per wheel ``predicted``."""
+    """JSON of a case (docs/campaign.md) with ``index``, ``sweep`` and per wheel ``predicted``."""
     from taichi_rail.system import assemble_vehicle_part
 
     _, _, static_loads, _ = assemble_vehicle_part(case.system)

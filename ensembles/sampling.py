@@ -1,9 +1,9 @@
-"""Per-realisation random inputs (ARCHITECTURE "Random numbers").
+"""Per-realisation random inputs (docs/architecture.md, "Random numbers").
 
 Realisation ``r`` of case ``c`` in a campaign with seed ``s`` draws everything from
 ``numpy.random.default_rng([s, c, r])`` (a SeedSequence over the entropy list), so its
 inputs do not depend on the chunk it runs in, the thread count, the backend or the
-scheduler. This stream draws the irregularity phases (SPEC §3); defects draw from a stream
+scheduler. This stream draws the irregularity phases (docs/model.md §3); defects draw from a stream
 of their own, ``[s, c, r, 7919]`` (:data:`ensembles.case_plan.DEFECT_STREAM`), so adding a
 defect never changes a profile.
 

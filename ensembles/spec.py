@@ -1,4 +1,4 @@
-"""Campaign files (CONTRACT.md): parsing, validation and expansion into cases.
+"""Campaign files (docs/campaign.md): parsing, validation and expansion into cases.
 
 A campaign is a TOML file; every key is checked against the schema below (unknown keys,
 wrong types and out-of-range values raise :class:`CampaignError` naming the key, the value
@@ -473,7 +473,7 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
 
 
 def _defects(entries: Any) -> Defects:
-    """Parse the ``[[defect]]`` tables (CONTRACT; semantics in :mod:`ensembles.case_plan`)."""
+    """Parse the ``[[defect]]`` tables (docs/campaign.md; rules in :mod:`ensembles.case_plan`)."""
     if not isinstance(entries, list):
         raise CampaignError("defect", entries, "an array of tables [[defect]]")
     flats, joints, hung = [], [], []

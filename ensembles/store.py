@@ -1,4 +1,4 @@
-"""The result store (CONTRACT "Result store"): a resumable Zarr (format 3) directory store.
+"""The result store (docs/campaign.md, "Result store"): a resumable Zarr (format 3) directory store.
 
 Layout
 ------
@@ -14,7 +14,7 @@ summary of :func:`taichi_rail.records.per_realisation` under its own name (``rai
 the largest rail displacement under the wheel). Per case and
 realisation: ``unstable`` (bool; ``True`` in padding and in chunks not yet run),
 ``contact_force_peak`` [N] (max over wheels, NaN if unstable) and every per-realisation
-output of the track model (CONTRACT ``outputs``). Per case and wheel: ``static`` [N]. Per
+output of the track model (docs/campaign.md, "Outputs"). Per case and wheel: ``static`` [N]. Per
 case: ``dt`` [s], ``speed`` [m/s], ``steps``, ``size`` (realisations of the case).
 ``history_force`` (case, history, sample, wheel) [N] at ``history_time`` (case, sample) [s].
 Bookkeeping lives in the sub-group ``chunks`` (``xarray.open_zarr(path, group="chunks")``,
@@ -90,7 +90,7 @@ UNITS = {"std": "N", "mean": "N", "max": "N", "min": "N", "loss_of_contact_time"
 OUTPUT_UNITS = {"impact_factor": "1", "bridge_deflection_max": "m", "bridge_moment_max": "N m",
                 "rail_displacement_max": "m", "rail_moment_max": "N m", "pad_force_max": "N",
                 "ballast_force_max": "N", "contact_force_peak": "N", "impact_factor_moment": "1"}
-"""CONTRACT ``outputs`` names and units."""
+"""Output names and units (docs/campaign.md, "Outputs")."""
 PHASES = ("sampling", "integration")
 """Timed phases of a chunk (``runner.Timer`` names) stored in ``chunks/seconds``."""
 DIGEST_WORDS = 4
@@ -114,9 +114,9 @@ class CaseLayout:
     index: case index. sweep: swept values by dotted key. size: realisations.
     n_w: wheels. static: P_s [N], (n_w,). dt: time step [s]. speed: c [m/s].
     steps: steps per realisation. histories: kept histories. history_time: (n_hist,) [s].
-    integrator: ``"rk4"`` | ``"zhai"``. predicted: per-wheel CONTRACT ``predicted``
+    integrator: ``"rk4"`` | ``"zhai"``. predicted: per-wheel ``predicted`` (docs/campaign.md)
     mappings or ``None`` (no linear prediction). outputs: names of the per-realisation
-    outputs of its track model (CONTRACT ``outputs``), created with the store.
+    outputs of its track model (docs/campaign.md, "Outputs"), created with the store.
     """
 
     index: int

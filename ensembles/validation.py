@@ -1,7 +1,7 @@
 """The validation suite behind ``taichi-rail validate``: one row per check.
 
 Each row compares a number of ours with an independent reference (a closed form or a
-published value of the thesis, SPEC §9) as a relative difference against a stated
+published value of the thesis, docs/model.md §9) as a relative difference against a stated
 tolerance. Rows whose reference is a target to report rather than meet have no tolerance.
 Monte Carlo rows compare with the frequency domain of the same model; their tolerance is
 three standard errors of the estimate (|z| < 3), so it differs from run to run.
@@ -112,11 +112,11 @@ def _beam_rows() -> list[CheckResult]:
     rows.append(CheckResult("beam-fd static deflection under 100 kN vs Hetenyi [m]", u[i0],
                             float(hetenyi_deflection(0.0, load=load, EI=beam.EI,
                                                      kappa=beam.kappa)), 0.005,
-                            "SPEC §9, thesis §5.3"))
+                            "docs/model.md §9, thesis §5.3"))
     rows.append(CheckResult("beam-fd static moment under 100 kN vs Hetenyi [N m]",
                             float(-beam.EI * (D2 @ u)[i0]),
                             float(hetenyi_moment(0.0, load=load, EI=beam.EI, kappa=beam.kappa)),
-                            0.005, "SPEC §9, thesis §5.3"))
+                            0.005, "docs/model.md §9, thesis §5.3"))
     for speed in (20.0, 60.0, 120.0, 250.0):
         mats = beam.matrices(np.array([0.0]), speed)
         u = np.linalg.solve(mats.K, mats.contact_matrix[:, 0] * load)
@@ -142,7 +142,7 @@ def _bridge_rows() -> list[CheckResult]:
     static = load * bridge.span**3 / (48.0 * bridge.EI)
     rows.append(CheckResult("bridge FE (24 el.) impact factor, moving force, alpha = 0.5",
                             float(resp.midspan_deflection.max() / static),
-                            float(fryba_impact_factor(alpha)), 0.01, "Fryba series (SPEC §10)"))
+                            float(fryba_impact_factor(alpha)), 0.01, "Fryba (docs/model.md §10)"))
     return rows
 
 
@@ -150,7 +150,7 @@ def _fe_track_rows() -> list[CheckResult]:
     from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
 
     track = FEDiscreteTrack()
-    static = 149.0345e3  # bogie-ch6 static wheel load (SPEC §4)
+    static = 149.0345e3  # bogie-ch6 static wheel load (docs/model.md §4)
     sleepers = track.assemble().sleeper_x
     x = float(sleepers[sleepers.size // 2])
     res = track.static_response(np.array([x]), np.array([static]))
@@ -230,7 +230,7 @@ def _fixed_mesh_rows() -> list[CheckResult]:
         defect=""))
     rows.append(CheckResult("bridge kernel (48 el.) IF, moving force, alpha = 0.25",
                             float(r["outputs"]["impact_factor"][0]),
-                            float(fryba_impact_factor(alpha)), 0.01, "Fryba series (SPEC §10)"))
+                            float(fryba_impact_factor(alpha)), 0.01, "Fryba (docs/model.md §10)"))
     r = _run_text(_FIXED_MESH.format(vehicle='preset = "class-181"', track='model = "bridge"',
                                      speed=60.0, distance=40.0, warmup=5.0, defect=""))
     rows.append(CheckResult("class-181, 10 m bridge, smooth, 60 m/s: impact factor",

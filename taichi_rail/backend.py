@@ -1,4 +1,4 @@
-"""The one place that initialises Taichi (ARCHITECTURE "Three layers").
+"""The one place that initialises Taichi (docs/architecture.md, "Three layers").
 
 ``import taichi_rail`` never imports Taichi; kernels call :func:`init` (or :func:`ensure`)
 on first use. Taichi can be initialised only once per process with a given architecture and

@@ -1,4 +1,4 @@
-"""Wheel-rail Hertz contact (thesis eq 2.12, 2.15, 2.16; SPEC §1).
+"""Wheel-rail Hertz contact (thesis eq 2.12, 2.15, 2.16; docs/model.md §1).
 
 Compression ``delta = z_w - u_r - xi - f`` [m] (downward positive displacements). The
 nonlinear law carries no tension and allows loss of contact; the linearised law is the
@@ -14,7 +14,7 @@ import numpy as np
 from .errors import ModelError, check_positive
 
 DEFAULT_C_H = 1.0e11
-"""Hertz constant [N/m^1.5] used unless a preset or campaign says otherwise (SPEC §4)."""
+"""Hertz constant [N/m^1.5] used unless a preset or campaign says otherwise (docs/model.md §4)."""
 
 CONTACT_MODELS = ("hertz", "hertz-linear")
 

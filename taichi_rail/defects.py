@@ -1,11 +1,11 @@
-"""Discrete defects (thesis Ch. 6, SPEC §6): wheel flats, dipped joints, hung sleepers.
+"""Discrete defects (thesis Ch. 6, docs/model.md §6): wheel flats, dipped joints, hung sleepers.
 
 All descriptions are frozen dataclasses with SI fields, validated when built (a
 :class:`~taichi_rail.errors.ModelError` names the campaign key, e.g. ``defect.length``). The
 profiles are evaluated in numpy, vectorised over positions and, through the module-level
 functions, over per-realisation parameters too (broadcasting).
 
-Sign convention (SPEC §1): a profile value is **positive downward**, i.e. it acts like a dip.
+Sign convention (docs/model.md §1): a profile value is **positive downward** (it acts like a dip).
 A wheel flat's radius reduction ``f`` enters the Hertz compression as
 ``δ = z_w − u_r − ξ − f``; a dipped joint is a contribution to the irregularity ``ξ``.
 """
@@ -21,7 +21,7 @@ import numpy as np
 from .errors import ModelError, check_finite, check_positive
 
 DEFECT_KINDS = ("wheel-flat", "dipped-joint", "hung-sleeper")
-"""Campaign ``defect.kind`` names (CONTRACT.md)."""
+"""Campaign ``defect.kind`` names (docs/campaign.md)."""
 
 
 def _check_index(key: str, value: object, minimum: int = 0) -> int:
@@ -79,7 +79,7 @@ class WheelFlat:
     The radius reduction at the contact point is ``f(s) = d/2 (1 − cos(2π s/L))`` for
     ``0 <= s < L``, ``s`` the arc rolled since the flat last began to meet the rail, period
     ``2π r``. With a rigid wheel the flat is treated as a depression of the running surface
-    (downward positive, SPEC §1): the wheel centre is assumed to follow the haversine with no
+    (downward positive, docs/model.md §1): the wheel centre is taken to follow the haversine with no
     correction for the wheel's curvature or for the contact leaving the flat's chord (the
     worn-flat approximation; an ideal fresh flat of chord ``L`` would be
     ``r − sqrt(r² − L²/4)`` = 2.5 mm deep for the defaults). ``f`` is C¹ (value and slope
@@ -163,7 +163,7 @@ def dipped_joint_slope(x: np.ndarray | float, position: np.ndarray | float,
 
 @dataclass(frozen=True)
 class DippedJoint:
-    """A dipped rail joint (thesis §6.5.1, SPEC §6).
+    """A dipped rail joint (thesis §6.5.1, docs/model.md §6).
 
     "A sinusoidal downward ramp of 1:100 over 0.3 m followed by a symmetric upward ramp"
     (apex 3 mm deep, mid-bay in the thesis). Shape chosen: two half-cosine ramps, i.e. one
@@ -228,7 +228,7 @@ class DippedJoint:
 # ---------------------------------------------------------------------------- hung sleepers
 def ballast_scale(n_sleepers: int, hung: tuple[int, ...] | list[int] | np.ndarray
                   ) -> np.ndarray:
-    """Per-sleeper ballast support factor: 1.0, and 0.0 at the hung sleepers (SPEC §6).
+    """Per-sleeper ballast support factor: 1.0, and 0.0 at the hung sleepers (docs/model.md §6).
 
     Parameters
     ----------

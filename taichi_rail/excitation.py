@@ -1,4 +1,4 @@
-"""Vertical track irregularity: PSD library (SPEC §2) and random profiles (SPEC §3).
+"""Vertical track irregularity: PSDs (docs/model.md §2) and random profiles (docs/model.md §3).
 
 All PSDs are one-sided, ``G(Omega)`` in m²/(rad/m), route frequency ``Omega`` in **rad/m**,
 and zero outside their band; the variance is ``∫ G dOmega`` over the band. Profiles are
@@ -19,13 +19,13 @@ from scipy import integrate
 from .errors import ModelError, check_positive
 
 FRA_FRYBA_A = {1: 15.53e-8, 2: 8.85e-8, 3: 4.92e-8, 4: 2.75e-8, 5: 1.57e-8, 6: 0.98e-8}
-"""Frýba (1996) FRA constant A [m rad] per track class 1…6 (SPEC §2)."""
+"""Frýba (1996) FRA constant A [m rad] per track class 1…6 (docs/model.md §2)."""
 
 FRA_AV = {1: 1.2107e-4, 2: 1.0181e-4, 3: 0.6816e-4, 4: 0.5376e-4, 5: 0.2095e-4, 6: 0.0339e-4}
-"""US FRA/AAR standard roughness A_v [m rad] per class 1…6 (Hamid & Yang; SPEC §2)."""
+"""US FRA/AAR standard roughness A_v [m rad] per class 1…6 (Hamid & Yang; docs/model.md §2)."""
 
 GERMAN_AV = {"german-low": 4.032e-7, "german-high": 1.080e-6}
-"""German high-speed spectra A_v [m rad] (low and high irregularity; SPEC §2)."""
+"""German high-speed spectra A_v [m rad] (low and high irregularity; docs/model.md §2)."""
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ class FraFrybaPSD(TrackPSD):
 
     track_class: int = 4
     name = "fra-fryba"
-    source = "Hegarty 2007 eq 3.3; Fryba 1996 (class constants as in SPEC §2)"
+    source = "Hegarty 2007 eq 3.3; Fryba 1996 (class constants as in docs/model.md §2)"
     own_band = (0.01, np.pi / 5)
     omega_1 = 0.0233
     omega_2 = 0.131
@@ -124,7 +124,7 @@ class FraStandardPSD(TrackPSD):
     """US FRA/AAR standard: ``k A_v Ω_c² / (Ω²(Ω²+Ω_c²))``, k = 0.25, Ω_c = 0.8245 rad/m.
 
     The thesis's "ARS" PSD (eq 5.29) has this form but prints Ω_c = 0.131 and no A_v; the
-    standard constants are used instead (SPEC §2), so its Ch. 5 ARS numbers differ.
+    standard constants are used instead (docs/model.md §2), so its Ch. 5 ARS numbers differ.
     """
 
     track_class: int = 4
@@ -199,7 +199,7 @@ def make_psd(name: str, track_class: int | None = None,
 
 
 # ----------------------------------------------------------------------------------------
-# Random profiles (SPEC §3)
+# Random profiles (docs/model.md §3)
 # ----------------------------------------------------------------------------------------
 
 

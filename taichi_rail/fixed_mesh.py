@@ -3,7 +3,7 @@
 ``fe-discrete`` (thesis Ch. 6) and ``bridge`` (Ch. 7) do not travel with the vehicle: the
 wheels move over a fixed finite-element mesh, so the rail displacement under wheel ``j`` and
 the consistent nodal load of its contact force come from the shape functions of the element
-the wheel is on at that instant (SPEC §5.4). A track describes itself to the integrators by a
+the wheel is on at that instant (docs/model.md §5.4). A track describes itself to the engine by a
 :class:`FixedMesh`; :func:`build_mesh_model` couples it with the vehicle into a
 :class:`MeshEnsembleModel`, which has the same interface as
 :class:`~taichi_rail.initial_state.EnsembleModel` with the time ``t`` added where the wheel
@@ -20,7 +20,7 @@ wheel off the mesh (the bridge's rigid approaches) rolls on rigid ground: no rai
 no load. ``M`` is factorised once (banded Cholesky) and solved per stage.
 
 Moving forces (``prescribed``): the contact forces are the constant loads, with no vehicle
-DOFs (SPEC §4 ``moving-force``, for validation against Frýba's series).
+DOFs (docs/model.md §4 ``moving-force``, for validation against Frýba's series).
 """
 
 from __future__ import annotations

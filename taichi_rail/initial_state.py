@@ -1,4 +1,4 @@
-"""The time-domain problem of a system and its static-equilibrium initial state (SPEC §7).
+"""The time-domain problem of a system and its static-equilibrium initial state (docs/model.md §7).
 
 :func:`build_model` turns a :class:`~taichi_rail.system.System` into the arrays that both the
 Taichi kernel and the numpy reference integrate; :func:`static_equilibrium` gives every
@@ -434,7 +434,7 @@ class ProfileGrid:
     Attributes
     ----------
     values: (R, n_points) [m], C-contiguous float64. dx: grid step [m]. x0: start [m].
-    flat_phase: wheel flats (excitation of single wheels, SPEC §6): rolled distance [m] at
+    flat_phase: wheel flats (excitation of single wheels, docs/model.md §6): rolled distance [m] at
         which each wheel's first impact begins, (R, n_w), or ``None`` (no flats).
     flat_shape: ``(L, d, 2π r)`` [m] per wheel (n_w, 3); a row of zeros: no flat on that
         wheel.

@@ -2,7 +2,7 @@
 
 A vehicle is a set of rigid bodies (bounce, and pitch when the body has a pitch inertia),
 point-mass wheelsets, linear suspension elements between points of two of them, and static
-preloads. Conventions (SPEC §1, §4):
+preloads. Conventions (docs/model.md §1, §4):
 
 * vertical displacements are **downward positive** [m];
 * longitudinal positions ``x`` are measured forward along the vehicle [m];
@@ -28,7 +28,7 @@ import numpy as np
 from .errors import ModelError, check_finite, check_plausible, check_positive
 
 GRAVITY = 9.81
-"""Gravitational acceleration [m/s²] used by every preset (SPEC §4)."""
+"""Gravitational acceleration [m/s²] used by every preset (docs/model.md §4)."""
 
 
 @dataclass(frozen=True)
@@ -127,7 +127,7 @@ class Vehicle:
     length: overall length [m] used to space vehicles in a train; ``None`` means the
         wheelbase (distance between the outermost wheelsets).
     c_H: the Hertz constant [N/m^1.5] the source of the preset used, or ``None`` for the
-        project default 1.0e11 (SPEC §4).
+        project default 1.0e11 (docs/model.md §4).
     parameters: the named preset parameters the vehicle was built from (for provenance).
     """
 
@@ -204,7 +204,7 @@ class Train:
 
 @dataclass(frozen=True)
 class MovingForces:
-    """Constant vertical forces moving at the vehicle speed, with no dynamics (SPEC §4
+    """Constant vertical forces moving at the vehicle speed, with no dynamics (docs/model.md §4
     ``moving-force``): the validation load of Frýba's and Warburton's closed forms and of the
     Eurocode's load models.
 
@@ -220,7 +220,7 @@ class MovingForces:
     spacing: float = 0.0
 
     name: ClassVar[str] = "moving-force"
-    source: ClassVar[str] = "SPEC §4 (validation: constant moving forces, no vehicle DOFs)"
+    source: ClassVar[str] = "docs/model.md §4 (validation: constant moving forces, no vehicle DOFs)"
 
     def __post_init__(self) -> None:
         check_positive("vehicle.load", self.load, "N")
@@ -427,7 +427,7 @@ def assemble_train(train: Train | Vehicle, g: float = GRAVITY) -> VehicleModel:
 
 
 # ----------------------------------------------------------------------------------------
-# Presets (SPEC §4)
+# Presets (docs/model.md §4)
 # ----------------------------------------------------------------------------------------
 
 
@@ -558,7 +558,7 @@ VEHICLE_PRESETS: dict[str, VehiclePreset] = {
         _flat_wagon, 218.86e3),
     "bogie-ch5": VehiclePreset(
         "bogie-ch5", "Hegarty 2007 §5.3 (bogie of a locomotive, 250 kN body preload); "
-        "k_p, c_p chosen to reproduce its ~10 Hz bounce peak (SPEC §4); c_H = 93e9",
+        "k_p, c_p chosen to reproduce its ~10 Hz bounce peak (docs/model.md §4); c_H = 93e9",
         {"m_b": P(15260.0, "kg", "bogie mass"), "I_b": P(13665.0, "kg m^2", "bogie pitch inertia"),
          "m_w": P(2670.0, "kg", "wheelset mass (each)"),
          "k_p": P(3.0e7, "N/m", "primary stiffness per axle"),
@@ -590,7 +590,7 @@ VEHICLE_PRESETS: dict[str, VehiclePreset] = {
         lambda **p: _bobo("class-181", **p), 159.3e3),
     "mark3-coach": VehiclePreset(
         "mark3-coach", "Hegarty 2007 App. C.2 (Mark 3 coach; bogie centres 13.4 m apart per "
-        "SPEC §4)",
+        "docs/model.md §4)",
         {"m_c": P(33.992e3, "kg", "body mass"), "I_c": P(2086.0e3, "kg m^2", "body pitch inertia"),
          "m_b": P(3.0e3, "kg", "bogie mass"), "I_b": P(3.47e3, "kg m^2", "bogie pitch inertia"),
          "m_w": P(2.0e3, "kg", "wheelset mass"),
@@ -607,7 +607,7 @@ del P
 
 
 def vehicle_preset(name: str, **overrides: float) -> Vehicle:
-    """Build preset ``name`` (SPEC §4) with parameter ``overrides``.
+    """Build preset ``name`` (docs/model.md §4) with parameter ``overrides``.
 
     Raises
     ------

@@ -1,4 +1,4 @@
-"""Track models (SPEC §5) and their registry by campaign name."""
+"""Track models (docs/model.md §5) and their registry by campaign name."""
 
 from __future__ import annotations
 

@@ -4,7 +4,7 @@ The beam moves with the vehicle (x = X − c t, eq 5.3-5.5):
 
     EI u'''' + κ u + γ (u̇ − c u') + μ (ü − 2c u̇' + c² u'') = Σ P_j δ(x − x_j).
 
-Finite differences on ``nodes`` equally spaced nodes over ``length`` (SPEC §5.3): nodal mass
+Finite differences on ``nodes`` evenly spaced nodes over ``length`` (docs/model.md §5.3): nodal mass
 μh, the pentadiagonal EI/h³ [1 −4 6 −4 1] stencil with the end rows of eq 5.20, foundation
 springs κh (κh/2 at the two end nodes), transmitting (Hetényi) boundary rows eqs 5.18-5.19
 with λ = (κ/4EI)^{1/4}, and the convective terms of eq 5.22 with the central differences of
@@ -19,7 +19,7 @@ eq 5.23. Choices where the thesis is silent (written down here):
   wheel spacings that are multiples of h every wheel sits on a node.
 
 The frequency domain predicts this track through the receptance of the **infinite** beam
-(SPEC §8, ``analysis.receptance``); :meth:`BeamFDTrack.matrices` is what the time domain
+(docs/model.md §8, ``analysis.receptance``); :meth:`BeamFDTrack.matrices` is what the time domain
 integrates. Comparing the two measures the finite model's error.
 """
 
@@ -42,7 +42,7 @@ class BeamFDTrack(TrackModel):
     ----------
     EI: bending stiffness [N m²]. mu: mass per length [kg/m]. kappa: foundation stiffness
     [N/m²]. gamma: foundation damping [N s/m²]. length: finite-difference length [m] and
-    nodes: node count (SPEC §5.3: 20 m / 201 nodes; 40 m / 401 nodes at >= 250 m/s).
+    nodes: node count (docs/model.md §5.3: 20 m / 201 nodes; 40 m / 401 nodes at >= 250 m/s).
     """
 
     EI: float = parameter(4.5e6, "N m^2", "rail bending stiffness")
@@ -56,7 +56,7 @@ class BeamFDTrack(TrackModel):
     OUTPUTS = ("rail_displacement_max",)
     RECEPTANCE = "infinite-beam"
     BANDED = True
-    source = "Hegarty 2007 Ch. 5, Table 3.2 (EI erratum: 4.5e6 N m^2, SPEC §5.3)"
+    source = "Hegarty 2007 Ch. 5, Table 3.2 (EI erratum: 4.5e6 N m^2, docs/model.md §5.3)"
 
     def __post_init__(self) -> None:
         check_positive("track.EI", self.EI, "N m^2")

@@ -1,8 +1,8 @@
 """Simply supported Euler–Bernoulli bridge beam on a fixed finite-element mesh (thesis Ch. 7).
 
-SPEC §5.5: a simply supported beam of ``elements`` equal cubic Hermite (Euler–Bernoulli)
+docs/model.md §5.5: a simply supported beam of ``elements`` equal cubic Hermite (Euler–Bernoulli)
 elements, consistent mass, rigid approaches, undamped by default. Two DOFs per node,
-deflection ``w`` [m] (downward positive, SPEC §1) and slope ``θ = dw/dx`` [rad]; the
+deflection ``w`` [m] (downward positive, docs/model.md §1) and slope ``θ = dw/dx`` [rad]; the
 deflection DOFs of the two support nodes are removed (w = 0 there), so the model has
 ``2·elements`` DOFs ordered ``θ0, w1, θ1, …, w_{n−1}, θ_{n−1}, θn``.
 
@@ -15,7 +15,7 @@ co-moving interface) is not provided; the track describes itself to the integrat
 :meth:`fixed_mesh`. With ``with_track=True`` the rail, pads, sleepers and ballast of §7.4 lie
 on the beam as one fixed mesh (:mod:`~taichi_rail.tracks.track_on_bridge`).
 
-Impact factor (SPEC §5.5): max dynamic mid-span deflection / :meth:`static_midspan_max`,
+Impact factor (docs/model.md §5.5): max dynamic mid-span deflection / :meth:`static_midspan_max`,
 the maximum static mid-span deflection over all positions of the same axle group.
 """
 
@@ -49,7 +49,7 @@ class MovingForceResponse:
 
 @dataclass(frozen=True)
 class BridgeTrack(TrackModel):
-    """Simply supported Euler–Bernoulli FE bridge beam (SPEC §5.5, thesis Ch. 7).
+    """Simply supported Euler–Bernoulli FE bridge beam (docs/model.md §5.5, thesis Ch. 7).
 
     Attributes
     ----------
@@ -84,7 +84,7 @@ class BridgeTrack(TrackModel):
                "impact_factor_moment")
     RECEPTANCE = "none"
     source = ("Hegarty 2007 Ch. 7, Table 7.1 (short span; 35 m: I 0.514, 70 m: I 3.214 m^4), "
-              "SPEC §5.5")
+              "docs/model.md §5.5")
 
     def __post_init__(self) -> None:
         check_positive("track.span", self.span, "m")
@@ -328,7 +328,7 @@ class BridgeTrack(TrackModel):
     def static_midspan_max(self, axle_positions, axle_forces) -> float:
         """Maximum static mid-span deflection [m] over all positions of an axle group.
 
-        SPEC §5.5: the denominator of the impact factor is the largest static mid-span
+        docs/model.md §5.5: the denominator of the impact factor is the largest static mid-span
         deflection over every static position of the same vehicle, not the deflection at
         the symmetric position. The group (positions relative to the leading axle [m],
         forces [N]) is placed with its leading axle at s for every s from 0 (entering) until

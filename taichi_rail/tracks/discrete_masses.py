@@ -14,7 +14,7 @@ from .base import TrackMatrices, TrackModel, parameter
 class DiscreteMassTrack(TrackModel):
     """Under each wheel a mass ``m_g`` on a spring ``k_g`` and damper ``c_g`` to ground that
     travels with the wheel (Manchester Benchmark values, Table 4.1 with its k/c labels
-    swapped back: SPEC §5.2).
+    swapped back: docs/model.md §5.2).
 
     Attributes
     ----------
@@ -26,7 +26,7 @@ class DiscreteMassTrack(TrackModel):
     c_g: float = parameter(2.0e5, "N s/m", "track damping per wheel")
 
     model = "discrete-masses"
-    source = "Hegarty 2007 Table 4.1 (labels of k_g and c_g swapped back, SPEC §5.2)"
+    source = "Hegarty 2007 Table 4.1 (labels of k_g and c_g swapped back, docs/model.md §5.2)"
 
     def __post_init__(self) -> None:
         check_positive("track.m_g", self.m_g, "kg")

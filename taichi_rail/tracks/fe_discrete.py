@@ -1,4 +1,4 @@
-"""Finite-element rail on discrete pads, sleepers and ballast (thesis Ch. 6, SPEC §5.4).
+"""Finite-element rail on discrete pads, sleepers and ballast (thesis Ch. 6, docs/model.md §5.4).
 
 The rail is a chain of plane Timoshenko beam elements (4 DOFs each: ``w, θ`` at both nodes,
 eq 6.1) with free ends. Under every sleeper a pad (``k_pad``, ``c_pad``) joins the rail node
@@ -10,7 +10,7 @@ implemented); the time-domain kernel uses :meth:`FEDiscreteTrack.assemble` and
 
 Conventions and choices (written down where the thesis is silent or wrong):
 
-* Downward displacements positive (SPEC §1). ``θ`` is the rotation of the cross-section,
+* Downward displacements positive (docs/model.md §1). ``θ`` is the rotation of the cross-section,
   ``θ = dw/dx − γ`` (``γ`` the shear strain), so that ``θ = dw/dx`` in the Euler-Bernoulli
   limit; with this convention eq 6.2 holds as printed for downward ``w``.
 * Element: the *interdependent interpolation* Timoshenko element (Przemieniecki 1968;
@@ -38,19 +38,19 @@ Conventions and choices (written down where the thesis is silent or wrong):
   mid-bay (``length / bay`` sleepers; the default 42 m track has 70). Each sleeper coincides
   with a rail node (thesis §6.2.1 assumption 4). Between sleepers there are
   ``elements_per_bay`` equal elements; each ``bay / 2`` overhang has ``ceil(epb / 2)`` equal
-  elements, so an even ``elements_per_bay`` gives a uniform mesh of ``bay / epb`` (SPEC: 2).
+  elements, so an even ``elements_per_bay`` gives a uniform mesh of ``bay / epb`` (default 2).
 * DOF order runs along the track: ``w_j, θ_j`` of rail node ``j``, followed by the sleeper
   DOF when node ``j`` is above a sleeper. This keeps the matrices banded: half-bandwidth 4
   (rail alone: 3); see :attr:`FEAssembly.half_bandwidth` and :meth:`FEAssembly.banded`.
   Matrices are returned dense (numpy, ``(n, n)``); 352 DOFs for the default track.
 * Between nodes the rail deflection under a point force comes from the shape functions
-  (SPEC §5.4), which miss the force's own in-element deflection (mostly the shear kink,
+  (docs/model.md §5.4), which miss the force's own in-element deflection (mostly the shear kink,
   ≤ ``P l / 4κGA``: 38 µm, 3.5 % of the static deflection, under 100 kN mid-element with
   0.3 m elements; O(l)). :meth:`FEDiscreteTrack.local_flexibility` gives the exact static
-  correction. The time-domain kernels do not add it (SPEC §5.4: the rail displacement from
+  correction. The time-domain kernels do not add it (docs/model.md §5.4: the rail displacement from
   the shape functions, as the thesis); the mesh convergence study measures what it costs.
 * Rail bending moment is sagging-positive (tension in the rail foot, like the Hetényi
-  ``M`` of SPEC §10): ``M = −E I dθ/dx``.
+  ``M`` of docs/model.md §10): ``M = −E I dθ/dx``.
 * Lift-off (``lift_off = True``, thesis §6.2.2, Dong et al. 1994): a pad carries force only
   while its compression ``Δ_p = w_rail − z_sleeper > 0`` and a ballast element only while
   ``Δ_b = z_sleeper > 0`` (both from the unstressed state); the force is then
@@ -464,7 +464,7 @@ class FEDiscreteTrack(TrackModel):
         ----------
         ballast_scale:
             Factor on ``k_ballast`` and ``c_ballast`` per sleeper, ``(n_sleepers,)``, default
-            ones; 0 = hung sleeper (SPEC §6, see ``defects.ballast_scale``).
+            ones; 0 = hung sleeper (docs/model.md §6, see ``defects.ballast_scale``).
         pad_scale:
             Factor on ``k_pad`` and ``c_pad`` per sleeper, ``(n_sleepers,)``, default ones
             (0 = pad lifted off; used by the static lift-off iteration).
@@ -578,7 +578,7 @@ class FEDiscreteTrack(TrackModel):
         3.5 % of the static deflection under a 100 kN wheel), dominated by the shear kink and
         O(l). The time-domain kernel may add it as a massless compliance in series with the
         Hertz spring (the element's own modes lie above the model's band); the thesis does
-        not (SPEC §5.4: rail displacement from the shape functions).
+        not (docs/model.md §5.4: rail displacement from the shape functions).
 
         Parameters
         ----------

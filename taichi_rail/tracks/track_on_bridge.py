@@ -1,4 +1,4 @@
-"""The track on the bridge (thesis §7.4, SPEC §5.5): one fixed mesh of rail, sleepers and
+"""The track on the bridge (thesis §7.4, docs/model.md §5.5): one fixed mesh of rail, sleepers and
 bridge beam, for :meth:`BridgeTrack.fixed_mesh <taichi_rail.tracks.bridge.BridgeTrack.fixed_mesh>`
 with ``with_track = True``.
 

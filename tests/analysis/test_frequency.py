@@ -134,7 +134,7 @@ def test_monolithic_solve_equals_receptance_coupling():
 def test_table_4_2_and_peak_probabilities():
     pred = predict(_wagon(), make_psd("fra-fryba", 4), exceedance=(3000.0, 100.0))
     f, r = pred.wheels
-    # SPEC §9 tolerances: 0.5 % on sigma and moments, 2 % on the probabilities.
+    # docs/model.md §9 tolerances: 0.5 % on sigma and moments, 2 % on the probabilities.
     assert f.std == pytest.approx(655.3, rel=0.005)
     assert r.std == pytest.approx(876.2, rel=0.005)
     assert (f.m0, f.m2, f.m4) == pytest.approx((429.442e3, 45.355e3, 6.934e3), rel=0.005)

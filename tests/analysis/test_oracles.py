@@ -31,7 +31,7 @@ def speed_for(alpha: float) -> float:
 
 
 def printed_series(x, t, speed, terms):
-    """SPEC §10 formula exactly as printed (valid for 0 <= vt <= L, α not an integer)."""
+    """docs/model.md §10 formula exactly as printed (valid for 0 <= vt <= L, α not an integer)."""
     omega = np.pi * speed / L
     alpha = speed / (2 * F1 * L)
     w = 0.0
@@ -62,7 +62,7 @@ def test_series_is_the_printed_formula_away_from_resonance():
 def test_resonance_limit(j):
     # At α = j the j-th term of the printed formula is 0/0. L'Hôpital in α at fixed θ = ωt
     # (numerator sin jθ − (α/j) sin(j²θ/α), denominator j²(j² − α²)) gives
-    # (sin jθ − jθ cos jθ)/(2j⁴) (SPEC §10). Check it numerically: the printed term at
+    # (sin jθ − jθ cos jθ)/(2j⁴) (docs/model.md §10). Check it numerically: the printed term at
     # α = j(1 ± δ) tends to it linearly in δ, and the implementation at α = j equals it.
     theta = np.linspace(0.05, np.pi, 40)
     limit = (np.sin(j * theta) - j * theta * np.cos(j * theta)) / (2 * j**4)
@@ -121,7 +121,7 @@ def test_before_arrival_and_slow_limit():
 
 
 def test_warburton_sqrt3_claim():
-    # SPEC §10: single mode, α = 0.5: w/v0 = (4/3)(sin θ − ½ sin 2θ), max √3 at θ = 2π/3,
+    # docs/model.md §10: single mode, α = 0.5: w/v0 = (4/3)(sin θ − ½ sin 2θ), max √3 at θ = 2π/3,
     # i.e. vt/L = 2/3. True with the v0 = 2PL³/(π⁴EI) normalisation; on PL³/48EI it is
     # √3·96/π⁴ = 1.7071.
     v = speed_for(0.5)

@@ -1,4 +1,4 @@
-"""Campaign validation and the presets / predict / validate commands (CONTRACT.md)."""
+"""Campaign validation and the presets / predict / validate commands (docs/campaign.md)."""
 
 import json
 from pathlib import Path

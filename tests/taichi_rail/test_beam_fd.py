@@ -27,7 +27,7 @@ def _static(beam):
 
 @pytest.mark.parametrize(("EI", "kappa"), [(4.5e6, 4.0e7), (6.4e6, 1.0e8)])
 def test_static_deflection_and_moment_hetenyi(EI, kappa):
-    # SPEC §9 / §5.3: within 0.5 % near the load. The FD error is O((lambda h)^2): 0.37 % for
+    # docs/model.md §9, §5.3: within 0.5 % near the load. The FD error, O((lambda h)^2): 0.37 % for
     # the default beam (lambda h = 0.12), 0.49 % for the stiffer pair (lambda h = 0.14).
     beam = BeamFDTrack(EI=EI, kappa=kappa)
     x, i0, u = _static(beam)

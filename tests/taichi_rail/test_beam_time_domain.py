@@ -38,7 +38,7 @@ from taichi_rail.tracks import BeamFDTrack
 from taichi_rail.vehicles import GRAVITY, Vehicle, Wheelset
 
 BEAM = BeamFDTrack()
-C_H = 93.0e9  # bogie-ch5's Hertz constant (SPEC §4)
+C_H = 93.0e9  # bogie-ch5's Hertz constant (docs/model.md §4)
 LOAD = 100e3
 
 

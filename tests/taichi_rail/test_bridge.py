@@ -1,4 +1,4 @@
-"""Simply supported FE bridge beam (SPEC §5.5, thesis §7.2.1) against closed forms and Frýba."""
+"""Simply supported FE bridge beam (docs/model.md §5.5, thesis §7.2.1) vs closed forms and Frýba."""
 
 import numpy as np
 import pytest
@@ -102,7 +102,7 @@ def test_static_max_over_positions():
     b = BridgeTrack()
     assert b.static_midspan_max([0.0], [P]) == pytest.approx(P * b.span**3 / (48 * b.EI),
                                                               rel=1e-10)
-    # class 181 axle group (SPEC §4: semi bogie-centre 3.429 m, semi axle spacing 1.235 m)
+    # class 181 axle group (docs/model.md §4: semi bogie-centre 3.429 m, semi axle spacing 1.235 m)
     pos = np.array([0.0, -2.47, -6.858, -9.328])
     F = np.full(4, 159.3e3)
     smax = b.static_midspan_max(pos, F)
@@ -112,7 +112,7 @@ def test_static_max_over_positions():
     brute = np.max(np.sum(np.where(on, closed_influence(b, np.clip(x, 0, b.span)), 0) * F,
                           axis=1))
     assert smax == pytest.approx(brute, rel=1e-8)
-    # not the symmetric position (SPEC §5.5): centre of the group at mid-span is 10 % lower
+    # not the symmetric position (docs/model.md §5.5): centre of the group at mid-span is 10 % lower
     sym = np.sum(F * closed_influence(b, np.clip(b.span / 2 + 4.664 + pos, 0, b.span))
                  * ((b.span / 2 + 4.664 + pos) >= 0) * ((b.span / 2 + 4.664 + pos) <= 10))
     assert smax > 1.05 * sym
@@ -138,7 +138,7 @@ def fe_if(elements: int, alpha: float, dt: float) -> float:
 def test_moving_force_converges_to_fryba(fryba_if):
     # Newmark average acceleration: period error (ω1 dt)²/12 ≈ 2e-6 at dt = 5e-5 s; the
     # maximum is sampled every dt. Measured |FE − Frýba|/Frýba: ≈ 1e-3 at 4 elements,
-    # <= 1e-4 at 24 and 48. Tolerance 1e-3 (ten times tighter than SPEC's 1 %) at the fine
+    # <= 1e-4 at 24 and 48. Tolerance 1e-3 (a tenth of docs/model.md §9's 1 %) at the fine
     # mesh; and the coarse mesh is worse than the fine one for every α of the brief.
     for a in ALPHAS:
         ref = fryba_if[a]
@@ -175,7 +175,7 @@ def test_moving_force_history_matches_series_incl_free_vibration():
 
 
 def test_moving_axle_group_superposes_fryba():
-    # thesis §7.2.1: four constant forces of a class 181 (159.3 kN, SPEC §4 geometry) at
+    # thesis §7.2.1: four constant forces of a class 181 (159.3 kN, docs/model.md §4 geometry) at
     # 60 m/s; the FE history equals the superposed Frýba solutions (each axle entering at
     # its own time, free vibration after it leaves), and axles off the span load nothing.
     b = BridgeTrack()

@@ -1,6 +1,6 @@
-"""The bridge (SPEC §5.5, thesis Ch. 7) through the production path: campaign text ->
+"""The bridge (docs/model.md §5.5, thesis Ch. 7) through the production path: campaign text ->
 ``ensembles.runner.run_case`` -> ``case_plan`` / ``fixed_mesh.build_mesh_model`` -> the
-Taichi kernel, against Frýba's series (SPEC §9: moving constant force, 1 % at a fine mesh)
+Taichi kernel, against Frýba's series (docs/model.md §9: moving constant force, 1 % at a fine mesh)
 and the thesis's class 181 number (§7.2.1: IF 1.340 at 60 m/s on the 10 m span).
 
 ``tests/taichi_rail/test_bridge.py`` checks the same series against the Newmark validation
@@ -24,7 +24,7 @@ from taichi_rail.tracks.bridge import BridgeTrack
 pytestmark = pytest.mark.filterwarnings("ignore:case .* recording window:UserWarning")
 
 P = 100e3  # [N]
-CLASS_181_AXLES = np.array([0.0, -2.47, -6.858, -9.328])  # [m], SPEC §4 geometry
+CLASS_181_AXLES = np.array([0.0, -2.47, -6.858, -9.328])  # [m], docs/model.md §4 geometry
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -138,7 +138,7 @@ def fine_runs():
 
 
 def test_moving_force_through_the_kernel_matches_fryba(fine_runs):
-    """SPEC §9: FE converges to the series, 1 % at a fine mesh. Measured at 48 elements
+    """docs/model.md §9: FE converges to the series, 1 % at a fine mesh. Measured at 48 elements
     (RK4, dt auto = 2.4e-6 s): |FE/Frýba − 1| <= 1e-6 for every α here (4e-6 to 1e-5 at
     24 elements); asserted at 1e-4."""
     detail = {a: fryba_impact_factor_detail(a) for a in ALPHAS}
@@ -161,7 +161,7 @@ def test_moving_force_moment_matches_the_series(fine_runs):
     them, so it converges more slowly than the deflection, most visibly at low α where the
     maximum falls with the force just past mid-span: measured |FE/series − 1| = 1.0e-3 at
     α = 0.1 with 48 elements (1.2e-2 with 24, 3e-5 with 96), <= 1e-4 at α = 0.25 and 0.5;
-    asserted at 2.5e-3 (SPEC: 1 %)."""
+    asserted at 2.5e-3 (docs/model.md §9: 1 %)."""
     th = np.linspace(0.0, np.pi, 5001)
     for a in (0.1, 0.25, 0.5):
         ref = fryba_midspan_moment_forced(th, a, terms=2001).max()
@@ -224,14 +224,14 @@ def test_class_181_smooth_impact_factor_at_60_on_10m():
     static_m = np.max(infl_m(pos) @ r.static)
     assert IF == pytest.approx(r.outputs["bridge_deflection_max"][0] / static_w, rel=1e-6)
     assert IFm == pytest.approx(r.outputs["bridge_moment_max"][0] / static_m, rel=1e-6)
-    # the static maximum is not at the symmetric position (SPEC §5.5, thesis §7.2.1)
+    # the static maximum is not at the symmetric position (docs/model.md §5.5, thesis §7.2.1)
     sym = infl_w(CLASS_181_AXLES - CLASS_181_AXLES.mean() + L / 2) @ r.static
     assert static_w > sym * (1 + 1e-4)
 
 
 def test_random_profile_ensemble_is_reproducible_across_chunks():
     """Class 181 on the 10 m span at 60 m/s over FRA (Fryba) class 1 profiles: the same
-    per-realisation outputs, bit for bit (CONTRACT: the chunk does not change results),
+    per-realisation outputs, bit for bit (docs/campaign.md: the chunk does not change results),
     whether the 5 realisations run as one chunk or in chunks of 2 (2 + 2 + 1), and they
     differ between realisations (the profile matters)."""
     kw = dict(vehicle='preset = "class-181"', speed=60.0, distance=30.0, warmup=10.0,

@@ -1,4 +1,4 @@
-"""Hertz contact: the SPEC §9 k_H rows and the consistency of the two laws."""
+"""Hertz contact: the docs/model.md §9 k_H rows and the consistency of the two laws."""
 
 import numpy as np
 import pytest
@@ -11,7 +11,7 @@ from taichi_rail.errors import ModelError
     (228e3, 1e11, 1.96e9), (153e3, 1e11, 1.72e9), (101.043e3, 93e9, 1.43e9),
     (226.043e3, 93e9, 1.88e9)])
 def test_k_h_matches_thesis(load, c_H, ref):
-    # SPEC §9: 1 % (the thesis prints 3 significant figures).
+    # docs/model.md §9: 1 % (the thesis prints 3 significant figures).
     assert linear_hertz_stiffness(load, c_H) == pytest.approx(ref, rel=0.01)
 
 

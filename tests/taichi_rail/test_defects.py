@@ -1,4 +1,4 @@
-"""Discrete defects (SPEC §6): wheel flat (eq 6.5), dipped joint, hung sleepers, phases."""
+"""Discrete defects (docs/model.md §6): wheel flat (eq 6.5), dipped joint, hung sleepers, phases."""
 
 import math
 

@@ -68,7 +68,7 @@ def test_german_variance_closed_form(name):
 
 
 def test_fra_fryba_class4_thesis_variance():
-    # SPEC §9: 7.35e-6 m² within 0.5 % (the formula gives 7.335e-6).
+    # docs/model.md §9: 7.35e-6 m² within 0.5 % (the formula gives 7.335e-6).
     assert make_psd("fra-fryba", 4).variance() == pytest.approx(7.35e-6, rel=0.005)
 
 

@@ -1,4 +1,4 @@
-"""Timoshenko FE rail on discrete pads, sleepers and ballast (thesis Ch. 6, SPEC §5.4).
+"""Timoshenko FE rail on discrete pads, sleepers and ballast (thesis Ch. 6, docs/model.md §5.4).
 
 The static checks compare against an independent model written here from scratch: a
 Timoshenko beam of many two-node linear elements with one-point (reduced) shear integration,

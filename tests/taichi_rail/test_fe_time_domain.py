@@ -1,4 +1,4 @@
-"""The fe-discrete track in the time domain (thesis Ch. 6, SPEC §5.4, §6): independent checks.
+"""The fe-discrete track, time domain (thesis Ch. 6, docs/model.md §5.4, §6): independent checks.
 
 * a slow moving force over a sleeper against the direct static solution of a much finer
   mesh (``FEDiscreteTrack(elements_per_bay=16).static_response``, own weight included on
@@ -27,7 +27,7 @@ from taichi_rail.system import System
 from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
 from taichi_rail.vehicles import MovingForces, vehicle_preset
 
-STATIC = 149034.5  # bogie-ch6 static wheel load [N] (SPEC §4), = the thesis's 15,192 kg force
+STATIC = 149034.5  # bogie-ch6 static load [N] (docs/model.md §4), = the thesis's 15,192 kg force
 SLEEPER = 35  # sleeper 35 at x = 21.3 m (sleepers at bay/2 + k bay)
 
 
@@ -86,7 +86,7 @@ def test_slow_moving_force_matches_fine_mesh_statics(x_end):
     else:
         assert w + float(track.local_flexibility(x_end)) * STATIC == pytest.approx(w_ref,
                                                                                   rel=1e-2)
-        assert w < 0.985 * w_ref  # the documented shape-function miss (SPEC §5.4)
+        assert w < 0.985 * w_ref  # the documented shape-function miss (docs/model.md §5.4)
 
 
 # ---------------------------------------------------------------------------- (b) kernel
@@ -266,7 +266,7 @@ def test_wheel_flat_phase_grid_distinct(flat_grid_runs):
 
 
 def test_wheel_flat_phase_grid_chunk_bitwise(flat_grid_runs):
-    """CONTRACT: ``ensemble.chunk`` does not change results: the stored maxima are bitwise
+    """docs/campaign.md: ``ensemble.chunk`` does not change results: the stored maxima are bitwise
     equal for chunk 4 and chunk 3."""
     a, b = flat_grid_runs
     for key in ("max", "min", "rms", "rail_max"):

@@ -145,7 +145,7 @@ def test_smooth_track_keeps_the_static_load(preset, track):
                                rtol=1e-9)
     np.testing.assert_allclose(rec.stats[..., MIN], np.broadcast_to(Ps, (R, model.n_w)),
                                rtol=1e-9)
-    # the static loads are those of the vehicle statics (SPEC §4 table values)
+    # the static loads are those of the vehicle statics (docs/model.md §4 table values)
     np.testing.assert_allclose(Ps, assemble(system).static_loads, rtol=1e-12)
 
 

@@ -4,7 +4,7 @@ What must hold whatever the pack size ``L``: the results of a realisation depend
 ``L`` beyond round-off (checked against ``L = 1`` to 1e-12 of each quantity's scale: the
 pack code reassociates nothing by itself, only LLVM's fast-math contraction may differ)
 nor, bit for bit, on its place in a pack (the chunk size moves realisations between lanes,
-and CONTRACT says the chunk does not change results). The permutation tests are that
+and docs/campaign.md says the chunk does not change results). The permutation tests are that
 second property: realisations run in another order give the same bits.
 """
 

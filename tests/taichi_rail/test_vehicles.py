@@ -19,7 +19,7 @@ from taichi_rail.vehicles import (
 
 @pytest.mark.parametrize("name", sorted(VEHICLE_PRESETS))
 def test_preset_static_loads_match_spec(name):
-    # SPEC §4 quotes static loads to 4-6 significant figures: 1e-5 relative.
+    # docs/model.md §4 quotes static loads to 4-6 significant figures: 1e-5 relative.
     preset = VEHICLE_PRESETS[name]
     model = assemble_train(preset.build())
     assert model.static_loads == pytest.approx(preset.expected_static_load, rel=1e-5)
