@@ -45,7 +45,8 @@ def estimate(case, plan, size: int) -> Estimate:
     model = plan.model
     chunk = min(size, case.ensemble.chunk)
     travel = plan.steps * case.system.speed * plan.dt
-    sampler = ProfileSampler.for_case(case.psd, 1, model.wheel_x, travel)
+    # the case's own terms: the FFT grid step (hence n_points) depends on them
+    sampler = ProfileSampler.for_case(case.psd, case.irregularity.terms, model.wheel_x, travel)
     n = model.n_v + model.n_t
     hist = min(case.record.histories, size) * (plan.steps // case.record.every) * model.n_w
     per = 8.0 * (sampler.n_points + STATE_COPIES * n)
@@ -70,11 +71,11 @@ def check_budget(campaign, plans: dict, size: int | None = None) -> None:
         raise BudgetError("ensemble.size", size if size is not None else "campaign",
                           f"at most {STEP_BUDGET:.0e} realisation-steps per campaign: this "
                           f"one asks for {total:.3g} (realisations x steps; the step is "
-                          f"{_dt_hint(campaign, plans)}); lower ensemble.size, run.distance "
+                          f"{_dt_hint(plans)}); lower ensemble.size, run.distance "
                           "or a user run.dt, or pass --allow-large")
 
 
-def _dt_hint(campaign, plans: dict) -> str:
+def _dt_hint(plans: dict) -> str:
     dts = [p.dt for p in plans.values()]
     return f"{min(dts):.3g} s" if math.isclose(min(dts), max(dts)) else \
         f"{min(dts):.3g}-{max(dts):.3g} s"
