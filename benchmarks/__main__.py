@@ -11,6 +11,8 @@ Benchmarks (each takes its own options; ``python -m benchmarks BENCHMARK --help`
 * ``packs``: the production kernel at each pack size L (:mod:`benchmarks.bench_packs`);
 * ``simd``: the SIMD-across-realisations experiment (:mod:`benchmarks.simd_experiment`);
 * ``summarise``: ranges over repeated ``--json`` results (:mod:`benchmarks.summarise`);
+* ``costs``: what each shipped campaign costs on this machine at its own size, a markdown
+  table (sampled rates, extrapolated or measured wall times; :mod:`benchmarks.campaign_costs`);
 * ``all``: ``peers``, ``wagon``, ``mesh`` and ``packs`` one after the other with their
   default sizes; only ``--json`` and ``--threads N`` are passed on (with ``--json``, one JSON
   document per benchmark, in that order).
@@ -33,6 +35,7 @@ BENCHMARKS: dict[str, str] = {
     "packs": "bench_packs",
     "simd": "simd_experiment",
     "summarise": "summarise",
+    "costs": "campaign_costs",
 }
 """Benchmark name -> its module in this package (each has ``main(argv) -> int | None``)."""
 

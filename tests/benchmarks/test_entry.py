@@ -23,7 +23,7 @@ def _benchmarks(*args: str) -> subprocess.CompletedProcess:
 def test_python_m_benchmarks_lists_the_benchmarks():
     out = _benchmarks("--help")
     assert out.returncode == 0, out.stderr
-    for name in ("peers", "wagon", "mesh", "packs", "simd", "summarise", "all"):
+    for name in ("peers", "wagon", "mesh", "packs", "simd", "summarise", "costs", "all"):
         assert f"``{name}``" in out.stdout
     bad = _benchmarks("fortran")
     assert bad.returncode == 2 and "'fortran' is not one of" in bad.stderr
