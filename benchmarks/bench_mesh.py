@@ -103,7 +103,7 @@ def _setup(problem: str, R: int, steps: int, seed: int):
     text = (f'[campaign]\nname = "bench-{problem}"\nseed = {seed}\n[vehicle]\n'
             f'preset = "{vehicle}"\n[track]\nmodel = "{track}"\n[irregularity]\n'
             f'psd = "fra-fryba"\ntrack_class = 4\n[run]\nspeed = {system.speed}\n'
-            f'distance = {warmup + 1.0}\nwarmup = {warmup}\n')
+            f'distance = {warmup + 1.0}\nwarmup = {warmup}\nintegrator = "rk4"\n')
     case = load_campaign(text).cases[0]
     plan = plan_case(case)
     model = plan.model

@@ -57,10 +57,17 @@ from taichi_rail import fixed_mesh
 from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat, grid_phase, sample_phase
 from taichi_rail.errors import ModelError
 from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
-from taichi_rail.integrators import DEFAULT_SAFETY, check_dt_against, system_step_bound
+from taichi_rail.integrators import (
+    DEFAULT_SAFETY,
+    check_dt_against,
+    get_integrator,
+    system_step_bound,
+)
 from taichi_rail.records import RECORD_FOREVER
 from taichi_rail.system import LinearSystem, assemble
 from taichi_rail.tracks import TRACK_MODELS, check_defects
+
+from .step_rule import StepChoice, accuracy_dt
 
 DEFECT_STREAM = 7919
 """Fourth entry of the defect generator's seed sequence ``[seed, case, realisation, 7919]``."""
@@ -132,6 +139,8 @@ class CasePlan:
     (:func:`hertz_limit`): a realisation whose peak force exceeds ``P_s hertz_limit³`` is
     flagged unstable.
     outputs: the track's per-realisation output names (``TrackModel.OUTPUTS``).
+    step_choice: the accuracy rule's candidates (implicit integrators,
+    :func:`ensembles.step_rule.accuracy_dt`; ``None`` for the explicit ones).
     """
 
     model: Any
@@ -148,6 +157,7 @@ class CasePlan:
     defects: Defects = field(default_factory=Defects)
     hertz_limit: float = HERTZ_FACTOR_CAP
     outputs: tuple[str, ...] = ()
+    step_choice: StepChoice | None = None
 
     @property
     def n_track_stats(self) -> int:
@@ -174,7 +184,7 @@ def hertz_limit(plan_model: Any, lin: LinearSystem | None, integrator, dt: float
     linearisation, so its numbers cannot be trusted (the runner flags it unstable). Linear
     contact and moving forces do not stiffen: the cap.
     """
-    if plan_model.linear or plan_model.prescribed:
+    if plan_model.linear or plan_model.prescribed or get_integrator(integrator).implicit:
         return HERTZ_FACTOR_CAP
     if step_bound(plan_model, lin, integrator, HERTZ_FACTOR_CAP) >= dt:
         return HERTZ_FACTOR_CAP
@@ -212,17 +222,17 @@ def plan_case(case) -> CasePlan:
     if not track.has_fixed_mesh:
         lin = assemble(system)
         model = build_model(system)
-        dt = _time_step(run, step_bound(model, lin, run.integrator))
+        dt, choice = _time_step(case, model, lin)
         steps = math.ceil(run.distance / (c * dt) - 1e-9)
         return CasePlan(model, lin, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9),
                         RECORD_FOREVER, track.model, defects=defects,
                         hertz_limit=hertz_limit(model, lin, run.integrator, dt),
-                        outputs=track.OUTPUTS)
+                        outputs=track.OUTPUTS, step_choice=choice)
     wx = _wheel_x(system)
     x_lead0 = track.start_position(wx, run.warmup, run.distance, bool(defects.hung))
     model = fixed_mesh.build_mesh_model(system, x_lead0=x_lead0)
     track.check_run(model.mesh, wx, x_lead0, run.warmup, run.distance)
-    dt = _time_step(run, step_bound(model, None, run.integrator))
+    dt, choice = _time_step(case, model, None)
     steps = math.ceil(run.distance / (c * dt) - 1e-9)
     record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
     record_to = RECORD_FOREVER
@@ -233,7 +243,7 @@ def plan_case(case) -> CasePlan:
     static_max = track.static_reference(model.mesh, wx, model.static_loads)
     return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
                     sites.flat_origin, sites.joint_origin, static_max, defects,
-                    hertz_limit(model, None, run.integrator, dt), track.OUTPUTS)
+                    hertz_limit(model, None, run.integrator, dt), track.OUTPUTS, choice)
 
 
 def _wheel_x(system) -> np.ndarray:
@@ -243,10 +253,29 @@ def _wheel_x(system) -> np.ndarray:
     return np.asarray(system.train.wheel_x if prescribed else vm.wheel_x, dtype=float)
 
 
-def _time_step(run, bound: float) -> float:
+COARSE_FACTOR = 2.0
+"""A user's implicit step above this multiple of the accuracy rule's is warned about."""
+
+
+def _time_step(case, model, lin: LinearSystem | None) -> tuple[float, StepChoice | None]:
+    """The case's ``dt`` [s]: explicit integrators :data:`DEFAULT_SAFETY` of the stability
+    bound (``"auto"``) or the user's, checked against it; implicit ones the accuracy rule
+    (``"auto"``) or the user's, warned about when much coarser."""
+    run = case.run
+    if not get_integrator(run.integrator).implicit:
+        bound = step_bound(model, lin, run.integrator)
+        if run.dt == "auto":
+            return DEFAULT_SAFETY * bound, None
+        return check_dt_against(run.dt, bound, run.integrator), None
+    choice = accuracy_dt(case, model, lin)
     if run.dt == "auto":
-        return DEFAULT_SAFETY * bound
-    return check_dt_against(run.dt, bound, run.integrator)
+        return choice.dt, choice
+    dt = check_dt_against(run.dt, math.inf, run.integrator)
+    if dt > COARSE_FACTOR * choice.dt:
+        warnings.warn(f"case {case.index}: run.dt = {dt:g} s is {dt / choice.dt:.1f} times the "
+                      f"accuracy step {choice.dt:.3g} s of {run.integrator} (set by the "
+                      f"{choice.reason}; docs/campaign.md, 'The time step')", stacklevel=3)
+    return dt, choice
 
 
 def _phase(mode: float | str, r: int, size: int, bay: float, rng: np.random.Generator) -> float:

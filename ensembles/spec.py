@@ -23,6 +23,7 @@ from taichi_rail.contact import CONTACT_MODELS, DEFAULT_C_H, HertzContact
 from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
 from taichi_rail.errors import ModelError
 from taichi_rail.excitation import CLASSED_PSDS, PSD_NAMES, TrackPSD, make_psd
+from taichi_rail.integrators import INTEGRATORS as INTEGRATOR_CLASSES
 from taichi_rail.system import System
 from taichi_rail.tracks import TRACK_MODELS, make_track, track_class
 from taichi_rail.vehicles import (
@@ -61,7 +62,8 @@ SECTIONS: dict[str, dict[str, Any]] = {
 TOP_LEVEL = set(SECTIONS) | {"vehicle", "train", "track", "defect", "sweep"}
 SWEEPABLE = ("vehicle", "track", "contact", "irregularity", "run", "ensemble", "record",
              "defect")
-INTEGRATORS = ("rk4", "zhai")
+INTEGRATORS = tuple(INTEGRATOR_CLASSES)
+"""The integrator names ``run.integrator`` takes besides ``"auto"``."""
 DEFECT_KEYS = {"wheel-flat": {"kind": str, "wheel": int, "length": NUMBER, "depth": NUMBER,
                               "radius": NUMBER, "phase": (str, int, float)},
                "dipped-joint": {"kind": str, "position": (str, int, float), "slope": NUMBER,
@@ -81,8 +83,9 @@ class Irregularity:
 @dataclass(frozen=True)
 class RunSettings:
     """Time-domain settings: ``distance`` travelled [m], ``warmup`` [m] discarded before
-    statistics, ``integrator`` ('rk4' | 'zhai'), ``dt`` [s] or 'auto' (the speed is the
-    system's, ``Case.system.speed``)."""
+    statistics, ``integrator`` ('rk4' | 'zhai' | 'newmark': the campaign's 'auto' resolved
+    to the track's :attr:`~taichi_rail.tracks.base.TrackModel.DEFAULT_INTEGRATOR`), ``dt``
+    [s] or 'auto' (the speed is the system's, ``Case.system.speed``)."""
 
     distance: float
     warmup: float
@@ -428,9 +431,10 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
                        "m", allow_zero=True)
     if warmup >= distance:
         raise CampaignError("run.warmup", warmup, f"< run.distance = {distance:g} m")
-    integrator = run_t.get("integrator", "rk4")
-    if integrator not in INTEGRATORS:
-        raise CampaignError("run.integrator", integrator, f"one of {list(INTEGRATORS)}")
+    integrator = run_t.get("integrator", "auto")
+    if integrator not in INTEGRATORS and integrator != "auto":
+        raise CampaignError("run.integrator", integrator,
+                            f"'auto' or one of {list(INTEGRATORS)}")
     dt = run_t.get("dt", "auto")
     if isinstance(dt, str):
         if dt != "auto":
@@ -465,6 +469,8 @@ def _case(index: int, raw: dict, sweep: dict[str, Any]) -> Case:
         system = System(train, track, contact, speed)
     except ModelError as exc:
         raise CampaignError(exc.key, exc.value, exc.allowed) from None
+    if integrator == "auto":  # the track says which method its cases need
+        integrator = track.DEFAULT_INTEGRATOR
     return Case(index=index, sweep=sweep, system=system, psd=psd,
                 irregularity=Irregularity(generator, terms),
                 run=RunSettings(distance, warmup, integrator, dt),

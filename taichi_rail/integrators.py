@@ -42,6 +42,7 @@ range with the damping of the track modes (damping ratio up to about 0.35 stays 
 # stage code below at run time.
 
 import hashlib
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 from typing import Any, ClassVar
@@ -90,6 +91,16 @@ class Integrator:
     work: ClassVar[tuple[str, ...]] = ()
     """Names of the per-DOF work arrays (pack layout ``(R / L, n, L)``) that
     :meth:`taichi_step` uses; the launcher allocates them (``acc``: the accelerations)."""
+
+    implicit: ClassVar[bool] = False
+    """Whether the step needs the case's constant implicit operators
+    (:mod:`taichi_rail.implicit`: the kernel then has an ``implicit`` argument group and the
+    right-hand side the functions :meth:`Newmark.taichi_step` names)."""
+
+    def work_width(self, name: str, n: int, n_w: int) -> int:
+        """The number of ``L``-vectors per pack of work array ``name`` for ``n`` DOFs and
+        ``n_w`` wheels (default: one per DOF)."""
+        return n
 
     def numpy_step(self, rhs: Any, s: int, dt: float, y: np.ndarray, v: np.ndarray,
                    a_prev: np.ndarray, P: np.ndarray
@@ -351,7 +362,226 @@ class Zhai(Integrator):
         return np.vstack([q_new, v_new, acc])
 
 
-INTEGRATORS: dict[str, Integrator] = {"rk4": RK4(), "zhai": Zhai()}
+@dataclass(frozen=True)
+class Newmark(Integrator):
+    """Newmark's implicit method (average acceleration: ``beta = 1/4``, ``gamma = 1/2``),
+    the linear model in the effective matrix and the Hertz contact forces solved exactly at
+    every step by Newton through the dynamic flexibility at the contact points.
+
+    ``y+ = y + dt v + dt² ((1/2 - beta) a + beta a+)``, ``v+ = v + dt ((1 - gamma) a +
+    gamma a+)``, with ``a+`` from ``M a+ + C v+ + K y+ = f(t+) + B P+`` (``M, C, K`` the
+    vehicle's and the track's linear matrices, support elements at their nominal values;
+    what differs from them, as a hung sleeper or a lifted pad, is in ``f``, evaluated at the
+    predictor: :mod:`taichi_rail.implicit`). With ``y*, v*`` the predictor (``a+ = 0``) and
+    ``A_eff^-1`` the inverse of ``I + gamma dt M^-1 C + beta dt² M^-1 K``:
+
+    1. ``a0 = A_eff^-1 accel(y*, v*, P = 0, t+)``, the trial state ``y* + beta dt² a0`` and
+       its compressions ``delta0`` (irregularity and wheel flats at ``t+``);
+    2. ``delta(P) = delta0 - F P``, ``F = beta dt² G A_eff^-1 M^-1 Gᵀ`` (n_w, n_w) the
+       flexibility between the contact points (vehicle and track; on a fixed mesh where the
+       wheels are at ``t+``); Newton on ``P - law(delta(P)) = 0`` from the previous step's
+       forces, per realisation until every ``|dP_j| <= tolerance * P_s,j`` (then that
+       realisation is left alone, so a realisation's result does not depend on the others of
+       its pack); the linearised law converges in one step, loss of contact gives ``P = 0``
+       exactly;
+    3. ``a+ = a0 + A_eff^-1 M^-1 B P``, then ``y+``, ``v+``.
+
+    Linear stability: the average-acceleration method is the trapezoidal rule, A-stable (no
+    step bound: :meth:`mode_limits` is infinite), second order, with no numerical damping;
+    the step is chosen for accuracy (:func:`ensembles.step_rule.accuracy_dt`).
+
+    Attributes
+    ----------
+    beta, gamma: Newmark's parameters [-].
+    tolerance: Newton's tolerance on the force increment relative to the static load [-].
+    max_iterations: Newton iterations at most per step (a realisation still moving then is
+        left where it is; the runner's checks flag a force that has run away).
+    """
+
+    name: str = "newmark"
+    limit: float = math.inf
+    order: int = 2
+    evaluations: int = 1
+    beta: float = 0.25
+    gamma: float = 0.5
+    tolerance: float = 1e-10
+    max_iterations: int = 30
+
+    implicit = True
+
+    def mode_limits(self, lam: np.ndarray) -> np.ndarray:
+        """Unconditionally stable: infinite for every mode."""
+        return np.full(lam.shape, np.inf)
+
+    work = ("ys", "vs", "acc", "newton")
+    """The predictor displacements and velocities, ``a0`` (the step's accelerations without
+    contact forces) and Newton's arrays (:data:`NEWTON_LAYOUT`)."""
+
+    def work_width(self, name: str, n: int, n_w: int) -> int:
+        """``newton``: ``2 n_w² + 3 n_w`` (flexibility, Jacobian, ``delta0``, the increment
+        and the forces); the others one per DOF."""
+        return 2 * n_w * n_w + 3 * n_w if name == "newton" else n
+
+    def numpy_step(self, rhs, s, dt, y, v, a_prev, P):
+        """Newmark's step (class docstring) on (R, n) arrays; ``rhs`` has, besides ``accel``
+        and ``contact``, ``ops`` (the :class:`~taichi_rail.implicit.ImplicitOperators`),
+        ``compression(y, t)`` (R, n_w) [m], ``law(delta)`` / ``slope(delta)`` [N, N/m],
+        ``gradient(t)`` ``d delta / d y`` (n_w, n), ``loads(t)`` the accelerations per
+        newton of each contact force (n, n_w), ``static`` (n_w,) [N] and ``prescribed``."""
+        t, t_next = s * dt, (s + 1) * dt
+        a = rhs.accel(y, v, P, t) if s == 0 else a_prev
+        ops = rhs.ops
+        ys = y + dt * v + ((0.5 - self.beta) * dt * dt) * a
+        vs = v + ((1.0 - self.gamma) * dt) * a
+        E = ops.effective
+        a0 = rhs.accel(ys, vs, np.zeros_like(P), t_next) @ E.T
+        Z = E @ rhs.loads(t_next)
+        if rhs.prescribed:
+            Pn = np.broadcast_to(rhs.static, P.shape).copy()
+        else:
+            d0 = rhs.compression(ys + ops.c_d * a0, t_next)
+            F = -ops.c_d * (rhs.gradient(t_next) @ Z)
+            Pn = self.newton(d0, F, P, rhs.law, rhs.slope, rhs.static)
+        an = a0 + Pn @ Z.T
+        return ys + ops.c_d * an, vs + ops.c_v * an, an
+
+    def newton(self, d0: np.ndarray, F: np.ndarray, P: np.ndarray, law: Callable,
+               slope: Callable, scale: np.ndarray) -> np.ndarray:
+        """The contact forces (R, n_w) [N] with ``P = law(d0 - F P)`` from the start ``P``
+        (numpy twin of the kernel's Newton: the same stopping rule per realisation)."""
+        P = P.copy()
+        active = np.ones(P.shape[0], dtype=bool)
+        eye = np.eye(F.shape[0])
+        for _ in range(self.max_iterations):
+            d = d0 - P @ F.T
+            g = P - law(d)
+            J = eye + slope(d)[:, :, None] * F[None]
+            step = np.linalg.solve(J, g[..., None])[..., 0]
+            P = np.where(active[:, None], P - step, P)
+            active &= ~np.all(np.abs(step) <= self.tolerance * scale, axis=1)
+            if not active.any():
+                break
+        return P
+
+    def taichi_step(self, ti, pk, n, rhs):
+        """Newmark's step on every DOF of a pack (see :meth:`Integrator.taichi_step`).
+
+        ``rhs`` also has ``n_w``, ``prescribed`` and the ``@ti.func``: ``effective(model, u,
+        ud, p, t, xoff, out, scratch)`` (``A_eff^-1 accel(u, ud, P = 0, t)`` into ``out``),
+        ``compressions(model, u, t, p, xoff, work, at)`` (into ``work[p, at + j]``),
+        ``law(model, d, j)`` (force and slope of wheel ``j``), ``flexibility(model, t, xoff,
+        work, p, c_d)`` (``F`` for ``beta dt² = c_d`` into ``work[p, 0 ... n_w² - 1]``,
+        row-major) and ``respond(model,
+        p, t, xoff, work, at, out)`` (``A_eff^-1 M^-1 B P`` into ``out``, ``P_j`` read from
+        ``work[p, at + j]``)."""
+        ld, put, splat = pk.ld, pk.put, pk.splat
+        row = pk.row
+        nw, prescribed = rhs.n_w, rhs.prescribed
+        beta, gamma = self.beta, self.gamma
+        tol, iterations = self.tolerance, self.max_iterations
+        F0, J0 = 0, nw * nw  # the flexibility, the Jacobian (row-major)
+        D0 = 2 * nw * nw  # delta0
+        X0 = D0 + nw  # the residual, then the increment
+        P0 = X0 + nw  # the forces
+
+        @ti.func
+        def vabs(x):
+            return ti.max(x, 0.0 - x)
+
+        @ti.func
+        def solve_newton(model: ti.template(), w: ti.template(), p):
+            # Newton on P - law(delta0 - F P) = 0 (class docstring), per realisation
+            active = splat(1.0)
+            for _ in range(iterations):
+                for j in range(nw):
+                    d = ld(w, p, D0 + j)
+                    for k in range(nw):
+                        d = d - ld(w, p, F0 + j * nw + k) * ld(w, p, P0 + k)
+                    force, slope = rhs.law(model, d, j)
+                    put(w, p, X0 + j, ld(w, p, P0 + j) - force)
+                    for k in range(nw):
+                        put(w, p, J0 + j * nw + k,
+                            slope * ld(w, p, F0 + j * nw + k) + ti.select(j == k, 1.0, 0.0))
+                # Gaussian elimination without pivoting: J = I + D F, D >= 0 diagonal and F
+                # positive definite, so every leading minor is positive
+                for c in range(nw):
+                    inv = 1.0 / ld(w, p, J0 + c * nw + c)
+                    for r in range(c + 1, nw):
+                        m = ld(w, p, J0 + r * nw + c) * inv
+                        for k in range(c + 1, nw):
+                            put(w, p, J0 + r * nw + k,
+                                ld(w, p, J0 + r * nw + k) - m * ld(w, p, J0 + c * nw + k))
+                        put(w, p, X0 + r, ld(w, p, X0 + r) - m * ld(w, p, X0 + c))
+                for cc in range(nw):
+                    c = nw - 1 - cc
+                    x = ld(w, p, X0 + c)
+                    for k in range(c + 1, nw):
+                        x = x - ld(w, p, J0 + c * nw + k) * ld(w, p, X0 + k)
+                    put(w, p, X0 + c, x / ld(w, p, J0 + c * nw + c))
+                converged = splat(1.0)
+                for j in range(nw):
+                    x = ld(w, p, X0 + j)
+                    put(w, p, P0 + j, ld(w, p, P0 + j) - active * x)
+                    small = vabs(x) <= tol * model.wheels.static_load[j]
+                    converged = ti.select(small, converged, 0.0)
+                active = ti.select(converged > 0.0, 0.0, active)
+                if active.sum() == 0.0:
+                    break
+
+        @ti.func
+        def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,
+                 t_next, dt, P, xoff):
+            newmark(model, state.y, state.v, state.a_prev, work.ys, work.vs, work.acc,
+                    work.newton, p, s, t, t_next, dt, P, xoff)
+
+        @ti.func
+        def newmark(model: ti.template(), y: ti.template(), v: ti.template(),
+                    a: ti.template(), ys: ti.template(), vs: ti.template(),
+                    acc: ti.template(), w: ti.template(), p, s, t, t_next, dt, P, xoff):
+            c_v = gamma * dt
+            c_d = beta * dt * dt
+            if s == 0:  # the accelerations of the initial state
+                rhs.accel(model, y, v, p, P, t, xoff, a)
+            for i in range(n):
+                ai = ld(a, p, i)
+                put(ys, p, i, ld(y, p, i) + dt * ld(v, p, i) + ((0.5 - beta) * dt * dt) * ai)
+                put(vs, p, i, ld(v, p, i) + ((1.0 - gamma) * dt) * ai)
+            rhs.effective(model, ys, vs, p, t_next, xoff, acc, a)
+            if ti.static(prescribed):
+                for j in range(nw):
+                    put(w, p, P0 + j, splat(model.wheels.static_load[j]))
+            else:
+                for i in range(n):  # the trial state (y is free until the end of the step)
+                    put(y, p, i, ld(ys, p, i) + c_d * ld(acc, p, i))
+                rhs.compressions(model, y, t_next, p, xoff, w, D0)
+                rhs.flexibility(model, t_next, xoff, w, p, c_d)
+                for j in ti.static(range(nw)):
+                    put(w, p, P0 + j, row(P, j))
+                solve_newton(model, w, p)
+            rhs.respond(model, p, t_next, xoff, w, P0, a)
+            for i in range(n):
+                ai = ld(acc, p, i) + ld(a, p, i)
+                put(a, p, i, ai)
+                put(y, p, i, ld(ys, p, i) + c_d * ai)
+                put(v, p, i, ld(vs, p, i) + c_v * ai)
+
+        return step
+
+    def one_step_matrix(self, Ak, Ac, dt):
+        """The matrix on ``(q, q', q'')`` (3n) of the linear step (no contact forces)."""
+        n = Ak.shape[0]
+        beta, gamma = self.beta, self.gamma
+        S = np.eye(n) + gamma * dt * Ac + beta * dt * dt * Ak
+        Si = np.linalg.inv(S)
+        I, Z = np.eye(n), np.zeros((n, n))
+        # predictor rows on (q, q', q'')
+        ys = np.hstack([I, dt * I, (0.5 - beta) * dt * dt * I])
+        vs = np.hstack([Z, I, (1.0 - gamma) * dt * I])
+        a_new = -Si @ (Ak @ ys + Ac @ vs)
+        return np.vstack([ys + beta * dt * dt * a_new, vs + gamma * dt * a_new, a_new])
+
+
+INTEGRATORS: dict[str, Integrator] = {"rk4": RK4(), "zhai": Zhai(), "newmark": Newmark()}
 """The integrators by campaign name."""
 
 

@@ -12,6 +12,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .implicit import operators
 from .initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from .integrators import Integrator, get_integrator
 from .records import Records
@@ -23,10 +24,40 @@ def contact_forces(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid,
     (irregularity and wheel flats; the rail under the wheels where they are at ``t``)."""
     if model.prescribed:
         return np.broadcast_to(model.static_loads, (y.shape[0], model.n_w)).copy()
+    return model.contact_force(compressions(model, y, profiles, t, offset))
+
+
+def compressions(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid, t: float,
+                 offset: float = 0.0) -> np.ndarray:
+    """Hertz compressions (R, n_w) [m] of displacements ``y`` (R, n) at time ``t`` [s]."""
     X = profiles.x0 + model.speed * t + model.wheel_x[None, :]
     X = np.broadcast_to(X, (y.shape[0], model.n_w))
     xi = profiles.at(X) + profiles.flat_depth(model.speed * t)
-    return model.contact_force(model.compression(y, xi, t, offset))
+    return model.compression(y, xi, t, offset)
+
+
+def implicit_rhs(model: EnsembleModel, integrator: Integrator, profiles: ProfileGrid,
+                 dt: float, offset: float) -> dict:
+    """What an implicit integrator's :meth:`~taichi_rail.integrators.Newmark.numpy_step`
+    needs besides ``accel`` and ``contact``: the operators, the compressions, the contact
+    law and its slope, ``d delta / d y`` (n_w, n) and the accelerations per newton of each
+    contact force (n, n_w), both where the wheels are at ``t``, dense (small cases)."""
+    n, nw = model.n, model.n_w
+    zero_xi = np.zeros((n, nw))
+
+    def gradient(t: float) -> np.ndarray:
+        return (model.compression(np.eye(n), zero_xi, t, offset)
+                - model.compression(np.zeros((n, n)), zero_xi, t, offset)).T
+
+    def loads(t: float) -> np.ndarray:
+        z = np.zeros((nw, n))
+        return (model.acceleration(z, z, np.eye(nw), t, None, offset)
+                - model.acceleration(z, z, np.zeros((nw, nw)), t, None, offset)).T
+
+    return dict(ops=operators(model, integrator, dt),
+                compression=lambda y, t: compressions(model, y, profiles, t, offset),
+                law=model.contact_force, slope=model.contact_slope, gradient=gradient,
+                loads=loads, static=model.static_loads, prescribed=model.prescribed)
 
 
 def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
@@ -62,8 +93,10 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         def force(y, t, off=off):
             return contact_forces(model, y, profiles, t, off)
 
-        y, v, ap = integ.numpy_step(SimpleNamespace(accel=accel, contact=force), s, dt,
-                                    y, v, ap, P)
+        rhs = SimpleNamespace(accel=accel, contact=force)
+        if integ.implicit:
+            rhs.__dict__.update(implicit_rhs(model, integ, profiles, dt, off))
+        y, v, ap = integ.numpy_step(rhs, s, dt, y, v, ap, P)
         P = force(y, t_next)
         records.update(s + 1, P, model.static_loads, dt,
                        model.rail_displacement(y, t_next, off),

@@ -36,6 +36,30 @@ class BandedTrackData(KernelData):
     dofs: np.ndarray = kernel_field("i32", 2)
 
 
+def factor_solve_function(ti: Any, pk: Any, nv: int, nt: int, b: int) -> Any:
+    """The ``@ti.func`` ``solve(out, r, F)`` that overwrites the track DOFs ``nv ... nv + nt
+    - 1`` of pack ``r`` of ``out`` with ``x``, ``A x = out``, for the factor storage ``F``
+    (nt, 2 b + 1) of :func:`taichi_rail.banded.triangular_factor` (forward, then back
+    substitution; the numpy twin is :func:`taichi_rail.banded.solve_factored`)."""
+    ld, put = pk.ld, pk.put
+
+    @ti.func
+    def solve(out: ti.template(), r, F: ti.template()):
+        for i in range(nt):
+            acc = ld(out, r, nv + i)
+            for q in ti.static(range(b)):
+                acc = acc - F[i, q] * ld(out, r, nv + ti.max(0, i - b + q))
+            put(out, r, nv + i, acc * F[i, b])
+        for ii in range(nt):
+            i = nt - 1 - ii
+            acc = ld(out, r, nv + i)
+            for q in ti.static(range(1, b + 1)):
+                acc = acc - F[i, b + q] * ld(out, r, nv + ti.min(nt - 1, i + q))
+            put(out, r, nv + i, acc * F[i, b])
+
+    return solve
+
+
 class BandedTrackHook(TrackHook):
     """Every co-moving track: lumped mass, banded ``M^-1 K`` and ``M^-1 C`` (bandwidth b,
     non-symmetric allowed), a gravity vector and at most two track DOFs per wheel.
@@ -111,3 +135,41 @@ class BandedTrackHook(TrackHook):
             pass
 
         return rail, accel, record, window, shift
+
+    def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+        """The implicit step's track functions (:class:`TrackHook`): ``A_t`` is applied by
+        its banded factor (``imp.track_factor``) after the explicit accelerations; the
+        flexibility is constant (``imp.track_response``, the contact DOFs do not move)."""
+        nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
+        nw = len(contact)
+        ld, put, add, splat = pk.ld, pk.put, pk.add, pk.splat
+        accel = self.functions(ti, pk)[1]
+        solve = factor_solve_function(ti, pk, nv, nt, b)
+        L = pk.L
+
+        @ti.func
+        def effective(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
+                      imp: ti.template(), out: ti.template()):
+            if ti.static(nt > 0):
+                accel(u, ud, r, ti.Matrix.zero(ti.f64, nw, L), xs, track, out)
+                solve(out, r, imp.track_factor)
+
+        @ti.func
+        def respond(r, w: ti.template(), at, xs, track: ti.template(), imp: ti.template(),
+                    out: ti.template()):
+            if ti.static(nt > 0):
+                for i in range(nt):
+                    put(out, r, nv + i, splat(0.0))
+                for j in ti.static(range(nw)):
+                    for s in ti.static(range(2)):
+                        add(out, r, contact[j][s], track.load[j, s] * ld(w, r, at + j))
+                solve(out, r, imp.track_factor)
+
+        @ti.func
+        def flex(j, k, xs, track: ti.template(), imp: ti.template()):
+            f = 0.0
+            if ti.static(nt > 0):
+                f = imp.track_response[j, k]
+            return f
+
+        return effective, respond, flex

@@ -27,6 +27,7 @@ from .banded import BandedTrackHook
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
+    ImplicitData,
     KernelScalars,
     KernelShape,
     RecordData,
@@ -56,7 +57,8 @@ class EnsembleKernel:
 
     def __call__(self, state: StateData, work: dict[str, np.ndarray], vehicle: VehicleData,
                  wheels: WheelData, track: Any, excitation: ExcitationData,
-                 records: RecordData, scalars: KernelScalars) -> None:
+                 records: RecordData, scalars: KernelScalars,
+                 implicit: ImplicitData | None = None) -> None:
         """Run the kernel on the groups (pack-layout arrays, updated in place).
 
         Taichi 1.7.4's launcher keeps the ndarrays of argument packs in a reference cycle
@@ -70,9 +72,10 @@ class EnsembleKernel:
         enabled = gc.isenabled()
         gc.disable()
         try:
+            extra = {} if implicit is None else {"implicit": implicit.argpack(T.implicit)}
             model = T.model(vehicle=vehicle.argpack(T.vehicle),
                             wheels=wheels.argpack(T.wheels), track=track.argpack(T.track),
-                            excitation=excitation.argpack(T.excitation))
+                            excitation=excitation.argpack(T.excitation), **extra)
             self.kernel(state.argpack(T.state), T.work(**work), model,
                         records.argpack(T.records), *scalars.arguments())
             del model
@@ -96,6 +99,7 @@ class KernelModel(NamedTuple):
     speed: Any
     inv_dx: Any
     c_H: Any
+    implicit: Any = None
 
 
 _KERNELS: dict[KernelShape, EnsembleKernel] = {}
@@ -136,8 +140,13 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     # nested in one argument pack: Taichi 1.7.4 mixes up the ndarrays of two top-level
     # argument packs that have a member of the same name (vehicle.gravity, track.gravity),
     # not those of nested ones
+    implicit = integ.implicit
+    extra = {}
+    if implicit:
+        types.implicit = ImplicitData.taichi_type(ti, pk)
+        extra["implicit"] = types.implicit
     types.model = ti.types.argpack(vehicle=types.vehicle, wheels=types.wheels,
-                                   track=types.track, excitation=types.excitation)
+                                   track=types.track, excitation=types.excitation, **extra)
     top = [*types.state.members, *types.work.members, *types.records.members]
     if len(set(top)) != len(top):
         raise ValueError(f"the state, work and record arrays need distinct names: {top}")
@@ -199,19 +208,26 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         # wheel j's contact force [N] on every realisation of pack p (an L-vector)
         Pj = splat(wheels.static_load[j])
         if ti.static(not prescribed):
-            X = x0 + c * t + wheels.x[j]
-            d = (ld(u, p, wheels.dof[j])
-                 - profile_at(excitation.profile, p, X * inv_dx)
-                 - rail(u, p, j, c * t + wheels.x[j] - xoff, track))
-            if ti.static(any_flat):  # 0 on the wheels without one (flat_shape[j] = 0)
-                d = d - flat_depth(p, j, t, c, excitation.flat_phase,
-                                   excitation.flat_shape)
+            d = compression(u, t, p, j, wheels, excitation, track, x0, c, inv_dx, xoff)
             if ti.static(linear):
                 Pj = wheels.static_load[j] + wheels.k_H[j] * (d - wheels.delta_s[j])
             else:
                 dd = ti.max(d, 0.0)
                 Pj = cH * dd * vsqrt(dd)
         return Pj
+
+    @ti.func
+    def compression(u: ti.template(), t, p, j, wheels: ti.template(),
+                    excitation: ti.template(), track: ti.template(), x0, c, inv_dx, xoff):
+        # wheel j's Hertz compression [m] (an L-vector): wheel minus irregularity minus rail
+        # (minus the wheel flat's radius reduction)
+        X = x0 + c * t + wheels.x[j]
+        d = (ld(u, p, wheels.dof[j])
+             - profile_at(excitation.profile, p, X * inv_dx)
+             - rail(u, p, j, c * t + wheels.x[j] - xoff, track))
+        if ti.static(any_flat):  # 0 on the wheels without one (flat_shape[j] = 0)
+            d = d - flat_depth(p, j, t, c, excitation.flat_phase, excitation.flat_shape)
+        return d
 
     @ti.func
     def positions(t, c, wx: ti.template(), xoff):
@@ -247,8 +263,10 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         track_accel(u, ud, p, P, positions(t, model.speed, model.wheels.x, xoff), model.track,
                     out)
 
-    integrator_step = integ.taichi_step(ti, pk, n, SimpleNamespace(accel=accel,
-                                                                   contact=contact))
+    rhs = SimpleNamespace(accel=accel, contact=contact, n_w=nw, prescribed=prescribed)
+    if implicit:
+        rhs.__dict__.update(_implicit_rhs(ti, pk, hook, nv, nw, linear, compression, positions))
+    integrator_step = integ.taichi_step(ti, pk, n, rhs)
 
     @ti.func
     def record_wheels(P, y: ti.template(), stats: ti.template(), p, t_next, c, dt, level,
@@ -274,6 +292,11 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                  ti.max(ld4(stats, p, j, RAIL_MAX),
                         rail(y, p, j, c * t_next + wx[j] - xoff, track)))
 
+    def implicit_of(model_pack):
+        # the implicit operators' pack (compile time, in ti.static): only implicit kernels
+        # have one
+        return model_pack.implicit if implicit else None
+
     @ti.kernel
     def kernel(state: State, work: Work, model: Model, records: Recording, first: ti.i32,
                count: ti.i32, dt: f64, x0: f64, speed: f64, inv_dx: f64, c_H: f64,
@@ -281,7 +304,8 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                n_keep: ti.i32):
         for p in range(state.y.shape[0]):
             case = ti.static(KernelModel(model.vehicle, model.wheels, model.track,
-                                         model.excitation, x0, speed, inv_dx, c_H))
+                                         model.excitation, x0, speed, inv_dx, c_H,
+                                         implicit_of(model)))
             # every DOF of the pack lives in the pack-layout arrays (vector loads and
             # stores, L1-resident); the contact forces in a register matrix (wheel, pack)
             P = ti.Matrix.zero(f64, nw, L)
@@ -314,6 +338,82 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                 put(state.force, p, j, row(P, j))
 
     return EnsembleKernel(kernel, types, integ.work)
+
+
+def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,
+                  compression: Any, positions: Any) -> dict[str, Any]:
+    """The right-hand-side functions an implicit integrator needs besides ``accel`` and
+    ``contact`` (:meth:`taichi_rail.integrators.Newmark.taichi_step`): the vehicle part in
+    run-time loops over its DOFs (within each vehicle's block: a train compiles in seconds),
+    the track's from its hook (:meth:`TrackHook.implicit_functions`)."""
+    ld, put, splat, vsqrt = pk.ld, pk.put, pk.splat, pk.vsqrt
+    track_effective, track_respond, track_flex = hook.implicit_functions(ti, pk)
+
+    @ti.func
+    def effective(model: ti.template(), u: ti.template(), ud: ti.template(), p, t, xoff,
+                  out: ti.template(), scratch: ti.template()):
+        if ti.static(nv > 0):
+            for i in range(nv):
+                acc = splat(model.vehicle.gravity[i])
+                for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):
+                    acc = acc - (model.vehicle.A_K[i, k] * ld(u, p, k)
+                                 + model.vehicle.A_C[i, k] * ld(ud, p, k))
+                put(scratch, p, i, acc)
+            for i in range(nv):
+                acc = splat(0.0)
+                for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):
+                    acc = acc + model.implicit.vehicle[i, k] * ld(scratch, p, k)
+                put(out, p, i, acc)
+        track_effective(u, ud, p, positions(t, model.speed, model.wheels.x, xoff), model.track,
+                        model.implicit, out)
+
+    @ti.func
+    def compressions(model: ti.template(), u: ti.template(), t, p, xoff, w: ti.template(),
+                     at):
+        for j in range(nw):
+            put(w, p, at + j, compression(u, t, p, j, model.wheels, model.excitation,
+                                          model.track, model.x0, model.speed, model.inv_dx,
+                                          xoff))
+
+    @ti.func
+    def law(model: ti.template(), d, j):
+        # wheel j's contact force [N] and its slope dP/d delta [N/m] at compressions d
+        force = splat(0.0)
+        slope = splat(0.0)
+        if ti.static(linear):
+            force = model.wheels.static_load[j] + model.wheels.k_H[j] * (
+                d - model.wheels.delta_s[j])
+            slope = splat(model.wheels.k_H[j])
+        else:
+            dd = ti.max(d, 0.0)
+            root = vsqrt(dd)
+            force = model.c_H * dd * root
+            slope = (1.5 * model.c_H) * root
+        return force, slope
+
+    @ti.func
+    def flexibility(model: ti.template(), t, xoff, w: ti.template(), p, c_d):
+        xs = positions(t, model.speed, model.wheels.x, xoff)
+        for j in range(nw):
+            for k in range(nw):
+                f = track_flex(j, k, xs, model.track, model.implicit)
+                if ti.static(nv > 0):
+                    f += model.implicit.vehicle[model.wheels.dof[j], nv + k]
+                put(w, p, j * nw + k, splat(c_d * f))
+
+    @ti.func
+    def respond(model: ti.template(), p, t, xoff, w: ti.template(), at, out: ti.template()):
+        if ti.static(nv > 0):
+            for i in range(nv):
+                acc = splat(0.0)
+                for j in range(model.implicit.ranges[i, 2], model.implicit.ranges[i, 3]):
+                    acc = acc - model.implicit.vehicle[i, nv + j] * ld(w, p, at + j)
+                put(out, p, i, acc)
+        track_respond(p, w, at, positions(t, model.speed, model.wheels.x, xoff), model.track,
+                      model.implicit, out)
+
+    return dict(effective=effective, compressions=compressions, law=law,
+                flexibility=flexibility, respond=respond)
 
 
 def kernel_for(model: EnsembleModel, integrator: str | Integrator,

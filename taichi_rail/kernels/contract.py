@@ -140,6 +140,21 @@ class RecordData(KernelData):
 
 
 @dataclass
+class ImplicitData(KernelData):
+    """The implicit step's constant operators (:class:`~taichi_rail.implicit.
+    ImplicitOperators`; kernels of an implicit integrator only): ``vehicle`` ``[H_v | H_v W]``
+    (n_v, n_v + n_w), ``ranges`` (n_v, 4) the vehicle DOFs' block and wheel ranges, the
+    track's ``track_factor`` (banded factor storage) and ``track_response`` (co-moving: the
+    flexibility (n_w, n_w); fixed mesh: ``S_t^-1`` (n_t, n_t)); their meaning for the track
+    is its hook's (:meth:`TrackHook.implicit_functions`)."""
+
+    vehicle: np.ndarray = kernel_field("f64", 2)
+    ranges: np.ndarray = kernel_field("i32", 2)
+    track_factor: np.ndarray = kernel_field("f64", 2)
+    track_response: np.ndarray = kernel_field("f64", 2)
+
+
+@dataclass
 class KernelScalars:
     """The kernel's scalar arguments, passed as plain kernel arguments in this order (not
     in argument packs: where their loads sit decides how LLVM's fast-math groups the
@@ -210,6 +225,15 @@ class TrackHook:
       ``window_bay`` is the hook's attribute, 0 without a window). Follow the Taichi rules
       of :mod:`taichi_rail.packs` (no ``-=`` or unary operations on vectors).
 
+    An implicit integrator (:class:`~taichi_rail.integrators.Newmark`) also needs
+    ``implicit_functions(ti, pk) -> (effective, respond, flex)``, three ``@ti.func`` with
+    ``imp`` the :class:`ImplicitData` pack: ``effective(u, ud, r, xs, track, imp, out)``
+    writes the track DOFs' ``A_eff^-1 accel(u, ud, P = 0)`` into ``out``; ``respond(r, w,
+    at, xs, track, imp, out)`` writes ``A_eff^-1 M^-1 B P`` (the track DOFs' accelerations
+    from the contact forces ``P_j = w[r, at + j]`` alone); ``flex(j, k, xs, track, imp)``
+    the rail displacement under wheel ``j`` per ``beta dt²`` and per newton at wheel ``k``
+    (a scalar, [m/N/s²]: the wheels' positions are the pack's).
+
     The kernel body (integrator stages, contact law, records) is written once and calls only
     these. :class:`~taichi_rail.kernels.banded.BandedTrackHook` serves the co-moving tracks,
     :class:`~taichi_rail.kernels.mesh.MeshTrackHook` the tracks on a fixed mesh.
@@ -228,6 +252,9 @@ class TrackHook:
         raise NotImplementedError
 
     def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:  # pragma: no cover
+        raise NotImplementedError
+
+    def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:  # pragma: no cover
         raise NotImplementedError
 
 

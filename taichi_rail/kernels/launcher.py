@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..implicit import operators
 from ..initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from ..integrators import Integrator, get_integrator
 from ..packs import aligned_zeros, check_pack, from_packs, padded
@@ -12,6 +13,7 @@ from ..records import Records
 from .builder import kernel_for
 from .contract import (
     ExcitationData,
+    ImplicitData,
     KernelScalars,
     RecordData,
     StateData,
@@ -85,11 +87,32 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     # the integrator's work arrays (stage states, accelerations, ...) of every DOF, as wide
     # as the packed state
     width = packed_state.y.shape[1]
-    work = {name: aligned_zeros((padded(R, L) // L, width, L)) for name in kernel.work}
-    kernel(packed_state, work, vehicle, wheels, track, excitation, packed_records, scalars)
+    work = {name: aligned_zeros((padded(R, L) // L,
+                                 _work_width(integ.work_width(name, model.n, model.n_w),
+                                             model.n, width, L), L))
+            for name in kernel.work}
+    implicit = None
+    if integ.implicit:
+        ops = operators(model, integ, dt)
+        implicit = ImplicitData(vehicle=f64(ops.vehicle), ranges=i32(ops.ranges),
+                                track_factor=f64(ops.track_factor),
+                                track_response=f64(ops.track_response))
+    kernel(packed_state, work, vehicle, wheels, track, excitation, packed_records, scalars,
+           implicit)
     for packed, public, names in ((packed_state, state, ("y", "v", "a_prev", "force")),
                                   (packed_records, records, ("stats", "track"))):
         for name in names:
             arr = getattr(public, name)
             arr[...] = from_packs(getattr(packed, name), R, arr.shape[1:])
     state.step += steps
+
+
+def _work_width(width: int, n: int, state_width: int, L: int) -> int:
+    """The ``L``-vectors per pack of a work array of ``width``: the packed state's (padded
+    to whole cache lines) for one per DOF, else ``width`` padded the same way."""
+    if width == n:
+        return state_width
+    per_line = 8  # float64 per 64-byte line
+    while (width * L) % per_line:
+        width += 1
+    return width

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from ..initial_state import to_band
+from .banded import factor_solve_function
 from .contract import KernelData, TrackHook, f64, i32, kernel_field
 
 X_OFFSET, INV_LENGTH, WINDOW_BAY = range(3)
@@ -177,9 +178,12 @@ class MeshTrackHook(TrackHook):
                 fb = ti.select(uz <= 0.0, 0.0, ti.max(fb, 0.0))
             return rd, zd, fp, fb
 
+        solve = factor_solve_function(ti, pk, nv, nt, p)
+
         @ti.func
-        def accel(u: ti.template(), ud: ti.template(), r, P, xs, track: ti.template(),
-                  out: ti.template()):
+        def forces(u: ti.template(), ud: ti.template(), r, track: ti.template(),
+                   out: ti.template()):
+            # every force on the track DOFs but the contact loads: own weight, K, C, supports
             for i in range(nt):
                 acc = splat(track.gravity[i])
                 for q in ti.static(range(2 * p + 1)):
@@ -193,24 +197,23 @@ class MeshTrackHook(TrackHook):
                     rd, zd, fp, fb = support(u, ud, r, s, track)
                     add(out, r, rd, 0.0 - fp)
                     add(out, r, zd, fp - fb)
+
+        @ti.func
+        def load(out: ti.template(), r, x, Pj, track: ti.template()):
+            # the consistent nodal loads of a contact force Pj at mesh coordinate x
+            e, xi, on = locate(x, track)
+            for k in ti.static(range(4)):
+                d, wk = weight(k, e, xi, on, track)
+                add(out, r, nv + d, wk * Pj)
+
+        @ti.func
+        def accel(u: ti.template(), ud: ti.template(), r, P, xs, track: ti.template(),
+                  out: ti.template()):
+            forces(u, ud, r, track, out)
             for j in range(nw):  # a runtime loop: the per-wheel code is not unrolled
-                e, xi, on = locate(xs[j], track)
-                Pj = pk.row_at(P, j)
-                for k in ti.static(range(4)):
-                    d, wk = weight(k, e, xi, on, track)
-                    add(out, r, nv + d, wk * Pj)
+                load(out, r, xs[j], pk.row_at(P, j), track)
             # M a = f by the banded Cholesky factor: forward (L z = f), then back (L^T a = z)
-            for i in range(nt):
-                acc = ld(out, r, nv + i)
-                for q in ti.static(range(p)):
-                    acc = acc - track.cholesky[i, q] * ld(out, r, nv + ti.max(0, i - p + q))
-                put(out, r, nv + i, acc * track.cholesky[i, p])
-            for ii in range(nt):
-                i = nt - 1 - ii
-                acc = ld(out, r, nv + i)
-                for q in ti.static(range(1, p + 1)):
-                    acc = acc - track.cholesky[i, p + q] * ld(out, r, nv + ti.min(nt - 1, i + q))
-                put(out, r, nv + i, acc * track.cholesky[i, p])
+            solve(out, r, track.cholesky)
 
         @ti.func
         def record(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
@@ -266,4 +269,44 @@ class MeshTrackHook(TrackHook):
                     put(v, r, nv + i, splat(0.0))
                     put(ap, r, nv + i, splat(0.0))
 
+        self._pieces = (forces, load, solve, locate, weight)
         return rail, accel, record, window, shift
+
+    def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+        """The implicit step's track functions (:class:`TrackHook`): the forces solved by the
+        Cholesky factor of ``S_t`` (``imp.track_factor``) instead of the mass's, and the
+        flexibility between two contact points from ``S_t^-1`` (``imp.track_response``)
+        and the shape functions where the wheels are."""
+        nv, nt, nw = self.n_v, self.n_t, self.n_w
+        put, ld, splat = pk.put, pk.ld, pk.splat
+        self.functions(ti, pk)
+        forces, load, solve, locate, weight = self._pieces
+
+        @ti.func
+        def effective(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
+                      imp: ti.template(), out: ti.template()):
+            forces(u, ud, r, track, out)
+            solve(out, r, imp.track_factor)
+
+        @ti.func
+        def respond(r, w: ti.template(), at, xs, track: ti.template(), imp: ti.template(),
+                    out: ti.template()):
+            for i in range(nt):
+                put(out, r, nv + i, splat(0.0))
+            for j in range(nw):
+                load(out, r, xs[j], ld(w, r, at + j), track)
+            solve(out, r, imp.track_factor)
+
+        @ti.func
+        def flex(j, k, xs, track: ti.template(), imp: ti.template()):
+            ej, xj, onj = locate(xs[j], track)
+            ek, xk, onk = locate(xs[k], track)
+            f = 0.0
+            for a in ti.static(range(4)):
+                da, wa = weight(a, ej, xj, onj, track)
+                for b in ti.static(range(4)):
+                    db, wb = weight(b, ek, xk, onk, track)
+                    f += wa * wb * imp.track_response[da, db]
+            return f
+
+        return effective, respond, flex

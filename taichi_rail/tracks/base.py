@@ -146,6 +146,11 @@ class TrackModel(ABC):
     (no frequency-domain model: fixed meshes in this version)."""
     BANDED: ClassVar[bool] = False
     """Whether :meth:`matrices` are banded and large (banded solves in the frequency domain)."""
+    DEFAULT_INTEGRATOR: ClassVar[str] = "rk4"
+    """What ``run.integrator = "auto"`` runs on this track: ``"newmark"`` (the implicit,
+    accuracy-stepped method) where the explicit step would be set by a mesh mode that carries
+    no physics of interest, ``"rk4"`` where the highest mode is the physics (rigid track,
+    discrete masses: their top mode is the wheel's contact resonance)."""
 
     @classmethod
     def from_parameters(cls, **values) -> TrackModel:

@@ -56,6 +56,7 @@ class BeamFDTrack(TrackModel):
     OUTPUTS = ("rail_displacement_max",)
     RECEPTANCE = "infinite-beam"
     BANDED = True
+    DEFAULT_INTEGRATOR = "newmark"
     source = "Hegarty 2007 Ch. 5, Table 3.2 (EI erratum: 4.5e6 N m^2, docs/model.md §5.3)"
 
     def __post_init__(self) -> None:

@@ -83,6 +83,7 @@ class BridgeTrack(TrackModel):
     OUTPUTS = ("bridge_deflection_max", "bridge_moment_max", "impact_factor",
                "impact_factor_moment")
     RECEPTANCE = "none"
+    DEFAULT_INTEGRATOR = "newmark"
     source = ("Hegarty 2007 Ch. 7, Table 7.1 (short span; 35 m: I 0.514, 70 m: I 3.214 m^4), "
               "docs/model.md §5.5")
 

@@ -330,6 +330,7 @@ class FEDiscreteTrack(TrackModel):
                "rail_moment_max")
     DEFECTS = ("wheel-flat", "dipped-joint", "hung-sleeper")
     RECEPTANCE = "none"
+    DEFAULT_INTEGRATOR = "newmark"
     source = ("Hegarty 2007 Ch. 6, eq 6.2-6.4 (rotary-inertia erratum: -36, not -12), "
               "Table 6.1 (CEN 56 E 1 rail)")
 

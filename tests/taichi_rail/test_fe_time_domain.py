@@ -95,7 +95,7 @@ def _bogie_model(track, x_lead0=11.0, c=40.0):
         System(vehicle_preset("bogie-ch6"), track, HertzContact(), c), x_lead0=x_lead0)
 
 
-def _compare(model, st0, prof, steps, dt):
+def _compare(model, st0, prof, steps, dt, integrator="rk4"):
     R = st0.y.shape[0]
     out = []
     for adv in (kernels.advance, reference.advance):
@@ -103,22 +103,29 @@ def _compare(model, st0, prof, steps, dt):
                            support=None if st0.support is None else st0.support.copy())
         rec = Records.empty(R, model.n_w, n_track=model.n_track_stats, histories=R,
                             n_hist=steps // 5, every=5)
-        adv(model, "rk4", st, rec, prof, steps=steps, dt=dt)
+        adv(model, integrator, st, rec, prof, steps=steps, dt=dt)
         out.append((st, rec))
     (sk, rk), (sr, rr) = out
-    for a, b in ((sk.y, sr.y), (sk.v, sr.v), (sk.force, sr.force), (rk.history, rr.history),
-                 (rk.track, rr.track), (rk.stats, rr.stats)):
+    for k, (a, b) in enumerate(((sk.y, sr.y), (sk.v, sr.v), (sk.force, sr.force),
+                                (rk.history, rr.history), (rk.track, rr.track),
+                                (rk.stats, rr.stats))):
         a, b = np.nan_to_num(a), np.nan_to_num(b)
-        scale = np.maximum(np.max(np.abs(b), axis=tuple(range(b.ndim - 1)), keepdims=True),
-                           1e-300)
+        # each column's scale; the implicit step's states to the whole state's scale: its
+        # solve with S_t (the kernel's banded factor, the reference's dense inverse) spreads
+        # round-off over every DOF, and a DOF that stays 1e-5 of the largest (a hanging
+        # sleeper's rotation) sees it at 1e-9 of its own size
+        axes = tuple(range(b.ndim - (0 if integrator == "newmark" and k < 2 else 1)))
+        scale = np.maximum(np.max(np.abs(b), axis=axes, keepdims=True), 1e-300)
         assert np.max(np.abs(a - b) / scale) < 1e-9
     return rk
 
 
-def test_kernel_matches_reference_wheel_flat_lift_off():
+@pytest.mark.parametrize("integrator", ["rk4", "newmark"])
+def test_kernel_matches_reference_wheel_flat_lift_off(integrator):
     """bogie-ch6 at 40 m/s, nonlinear Hertz, lift-off, a 90 mm x 0.93 mm flat on the leading
     wheel whose impact falls inside 400 steps (loss of contact and recovery), two
-    realisations with different flat phases. Tolerance 1e-9 of each quantity's scale."""
+    realisations with different flat phases. Tolerance 1e-9 of each quantity's scale. (The
+    implicit step at the explicit step size: the same steps, so the same events.)"""
     track = FEDiscreteTrack(lift_off=True)
     model = _bogie_model(track)
     dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
@@ -129,12 +136,13 @@ def test_kernel_matches_reference_wheel_flat_lift_off():
     base = _grid(2, 4.0, 1.0)
     prof = ProfileGrid(base.values, base.dx, base.x0, phase, shape)
     st0 = _at_rest(model, 2, profiles=prof)
-    rk = _compare(model, st0, prof, steps, dt)
+    rk = _compare(model, st0, prof, steps, dt, integrator)
     assert np.all(rk.stats[:, 0, 5] > 0.0)  # LOSS: the flat made the wheel lose contact
     assert np.all(rk.stats[:, 0, 3] > 2.0 * STATIC)  # and the impact followed
 
 
-def test_kernel_matches_reference_hung_sleepers():
+@pytest.mark.parametrize("integrator", ["rk4", "newmark"])
+def test_kernel_matches_reference_hung_sleepers(integrator):
     """Same vehicle, linear supports, per-realisation ballast factors: none / one / two hung
     sleepers under the leading wheel's path, a short run over them (300 steps)."""
     track = FEDiscreteTrack()
@@ -145,7 +153,7 @@ def test_kernel_matches_reference_hung_sleepers():
     support[2, [SLEEPER, SLEEPER + 1]] = 0.0
     prof = _grid(3, 4.0, 1.0)
     st0 = _at_rest(model, 3, support)
-    rk = _compare(model, st0, prof, 300, dt)
+    rk = _compare(model, st0, prof, 300, dt, integrator)
     # hung sleepers deflect the rail more under the wheel (the static state already)
     assert rk.stats[1, 0, 8] > 1.2 * rk.stats[0, 0, 8]
     assert rk.stats[2, 0, 8] > rk.stats[1, 0, 8]

@@ -1,0 +1,135 @@
+"""The accuracy rule of ``run.dt = "auto"`` for the implicit (Newmark) step.
+
+An implicit step has no stability bound, so its step is set by what the results need to
+resolve (docs/campaign.md, "The time step"). ``dt`` is the smallest of:
+
+* **profile**: ``PROFILE_RESOLUTION / (c Omega_max)``, the highest excitation frequency
+  of the irregularity band (``Omega_max`` [rad/m], the PSD's upper band edge) resolved to
+  ``omega dt <= 0.35``: the trapezoidal rule's phase error ``(omega dt)² / 12`` stays below
+  1 %;
+* **contact resonance**: ``CONTACT_RESOLUTION / omega_c``, ``omega_c`` the contact
+  resonance of wheel, Hertz spring and rail (:func:`contact_resonance`): the highest
+  natural frequency of the linearised vehicle-track system among the modes that store at
+  least :data:`HERTZ_ENERGY_SHARE` of their strain energy in the Hertz springs. Loss of
+  contact, re-contact impacts and wheel flats excite it; at ``omega_c dt = 1`` its period
+  has 6.3 steps and a wheel-flat impact peak on ``fe-discrete`` is 0.05 % from converged
+  RK4 (``benchmarks/README.md``, "Implicit step");
+* **defects**: a wheel flat's contact length or a dipped joint's half length over ``c``,
+  divided by :data:`DEFECT_STEPS`;
+* **mesh**: on a fixed mesh, the time a wheel takes to cross one element, divided by
+  :data:`ELEMENT_STEPS` (the consistent load moves through the shape functions, whose
+  derivatives jump at the nodes);
+* :data:`DT_MAX`.
+
+Each candidate is reported (:class:`StepChoice`) so that ``plan`` and the report can say
+which one set the step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+
+from taichi_rail import fixed_mesh
+from taichi_rail.integrators import linearised_matrices
+
+PROFILE_RESOLUTION = 0.35
+"""``omega dt`` [-] at the top of the irregularity band (1 % phase error)."""
+
+CONTACT_RESOLUTION = 1.0
+"""``omega_c dt`` [-] at the contact resonance."""
+
+HERTZ_ENERGY_SHARE = 0.1
+"""A mode is a contact mode when its Hertz springs hold at least this share of its strain
+energy."""
+
+DEFECT_STEPS = 40
+"""Steps over a defect's length (a wheel flat's contact length, a dipped joint's half
+length)."""
+
+ELEMENT_STEPS = 10
+"""Steps per element crossing on a fixed mesh."""
+
+DT_MAX = 1.0e-3
+"""Largest step [s] (a case with nothing fast: moving forces on a bridge)."""
+
+
+@dataclass(frozen=True)
+class StepChoice:
+    """The accuracy step and its candidates.
+
+    Attributes
+    ----------
+    dt: the step [s]. limits: each rule's step [s] by name (``profile``, ``contact``,
+    ``defect``, ``mesh``, ``cap``). contact_frequency: ``omega_c / 2 pi`` [Hz] (0 without
+    a contact).
+    """
+
+    dt: float
+    limits: dict[str, float]
+    contact_frequency: float
+
+    @property
+    def reason(self) -> str:
+        """The rule that set ``dt``."""
+        return min(self.limits, key=self.limits.get)
+
+
+def accuracy_dt(case: Any, model: Any, lin: Any) -> StepChoice:
+    """The :class:`StepChoice` of a campaign case (module docstring) with its planned
+    ``model`` (either kind) and linearised system ``lin`` (co-moving tracks, else
+    ``None``)."""
+    c = case.system.speed
+    limits = {"cap": DT_MAX}
+    if case.psd is not None:
+        limits["profile"] = PROFILE_RESOLUTION / (c * case.psd.band[1])
+    f_c = 0.0
+    if not model.prescribed:
+        omega = contact_resonance(model, lin)
+        f_c = omega / (2.0 * math.pi)
+        limits["contact"] = CONTACT_RESOLUTION / omega
+    lengths = [spec.flat.length for spec in case.defects.flats]
+    lengths += [spec.half_length for spec in case.defects.joints]
+    if lengths:
+        limits["defect"] = min(lengths) / (c * DEFECT_STEPS)
+    if model.on_fixed_mesh:
+        limits["mesh"] = model.mesh.element_length / (c * ELEMENT_STEPS)
+    return StepChoice(dt=min(limits.values()), limits=limits, contact_frequency=f_c)
+
+
+def contact_resonance(model: Any, lin: Any) -> float:
+    """``omega_c`` [rad/s]: the highest undamped natural frequency of the linearised system
+    (Hertz springs at the static load) among the modes with at least
+    :data:`HERTZ_ENERGY_SHARE` of their strain energy in the Hertz springs (the mode of the
+    largest share where none reaches it). Symmetric parts of ``M`` and ``K`` (the convected
+    beam's non-symmetric speed terms are small below its critical speed); on a fixed mesh
+    with the leading wheel at mid-mesh, mid-element."""
+    if lin is not None:
+        M, _, K = linearised_matrices(lin)
+        G = model.contact_gradient()
+    else:
+        positions = fixed_mesh.bound_positions(model)[-1]
+        M, _, K = fixed_mesh.linearised_matrices(model, positions)
+        G = _mesh_gradient(model, positions)
+    w2, phi = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T))
+    w2 = np.maximum(w2, 0.0)
+    hertz = np.sum(np.asarray(model.k_H)[:, None] * (G @ phi) ** 2, axis=0)
+    share = hertz / np.maximum(w2, 1e-300)  # phi is M-normalised: phiᵀ K phi = omega²
+    contact = share >= HERTZ_ENERGY_SHARE
+    if not np.any(contact):
+        contact = share == np.max(share)
+    return float(np.sqrt(np.max(w2[contact])))
+
+
+def _mesh_gradient(model: Any, positions: np.ndarray) -> np.ndarray:
+    """``d delta / d y`` (n_w, n) with the wheels at mesh coordinates ``positions``."""
+    dofs, N, _ = model.mesh.weights_at(positions)
+    G = np.zeros((model.n_w, model.n))
+    for j in range(model.n_w):
+        G[j, model.wheel_dofs[j]] = 1.0
+        np.add.at(G[j], model.n_v + dofs[j], -N[j])
+    return G

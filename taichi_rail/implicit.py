@@ -1,0 +1,172 @@
+"""The constant operators of the implicit (Newmark) step of one case at one time step.
+
+Newmark's step (:class:`taichi_rail.integrators.Newmark`) solves, for the accelerations
+``a`` at the end of the step, ``S a = f(y*, v*) + B P`` with the predictor state ``y*, v*``
+and the effective matrix ``S = M + gamma dt C + beta dt² K`` of the **linear** part of the
+model, the contact forces ``P`` being found by Newton through the dynamic flexibility at the
+contact points. ``S`` is constant for a case and a ``dt``: it is factorised here once, on
+the host, and the kernel and the numpy reference only apply it.
+
+* The vehicle: ``H_v = (I + gamma dt A_C + beta dt² A_K)^-1`` (n_v, n_v), dense, with its
+  block structure (a train's vehicles are uncoupled: :attr:`ImplicitOperators.ranges`), and
+  ``H_v W`` (n_v, n_w), the acceleration per newton of each contact force.
+* A co-moving track (lumped mass; rigid, discrete masses, the convected FD beam):
+  ``A_t = I + gamma dt M^-1 C + beta dt² M^-1 K`` in banded factor storage
+  (:func:`taichi_rail.banded.triangular_factor`; the convected beam's is non-symmetric), and
+  the track part of the flexibility, constant (the contact DOFs do not move).
+* A fixed mesh (consistent mass): the banded Cholesky factor of ``S_t = M + gamma dt C_s +
+  beta dt² K_s`` with **every support element active at its nominal stiffness and damping**
+  (ballast factor 1, no lift-off) and the dense ``S_t^-1`` (n_t, n_t), from which the kernel
+  forms the flexibility between the wheels wherever they are on the mesh.
+
+Support elements that differ from the nominal ones (a hung sleeper, a pad or ballast
+element lifted off, per-sleeper variability) are exact in the forces, which the step
+evaluates at the predictor state, and enter the effective matrix at their nominal value:
+the step is then Newmark's on the true model with the mass raised by ``beta dt² (K_nominal
+- K_true)`` on those DOFs, a perturbation of second order in ``dt`` (a hung sleeper at
+``dt = 1e-4`` s: 0.2 % of the sleeper's mass), stable while the true support is not
+stiffer than the nominal one (docs/model.md §11).
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.sparse import csgraph, csr_matrix
+
+from .banded import from_band, triangular_factor
+
+CACHE_SIZE = 8
+"""Operators kept per process (a case runs many segments and chunks at one ``dt``)."""
+
+_CACHE: OrderedDict[tuple, tuple[Any, ImplicitOperators]] = OrderedDict()
+
+
+@dataclass(frozen=True)
+class ImplicitOperators:
+    """Newmark's constant operators of one model at one ``dt`` (module docstring).
+
+    Attributes
+    ----------
+    c_v, c_d: ``gamma dt`` [s] and ``beta dt²`` [s²].
+    vehicle: ``[H_v | H_v W]`` (n_v, n_v + n_w) [-, 1/kg] (one zero row without vehicle DOFs).
+    ranges: per vehicle DOF ``[k_lo, k_hi, w_lo, w_hi]`` (n_v, 4) int32: the columns of its
+        vehicle block (where ``A_K``, ``A_C`` and ``H_v`` may be nonzero) and the wheels where
+        ``H_v W`` may be (one zero row without vehicle DOFs).
+    track_factor: the track's effective matrix in banded factor storage (n_t, 2 b + 1)
+        (co-moving: ``A_t``; fixed mesh: ``S_t``), one zero element without track DOFs.
+    track_response: co-moving tracks: the track part of the flexibility (n_w, n_w) [m/N per
+        s²] (times ``beta dt²`` in the kernel); fixed mesh: ``S_t^-1`` (n_t, n_t) [1/kg].
+    effective: the whole ``A_eff^-1`` in acceleration form (n, n): the accelerations at the
+        end of the step are ``effective @ accel(y*, v*, P)`` (the numpy reference).
+    """
+
+    c_v: float
+    c_d: float
+    vehicle: np.ndarray
+    ranges: np.ndarray
+    track_factor: np.ndarray
+    track_response: np.ndarray
+    effective: np.ndarray
+
+
+def operators(model: Any, integrator: Any, dt: float) -> ImplicitOperators:
+    """The :class:`ImplicitOperators` of ``model`` (either kind) for ``integrator`` (its
+    ``beta``, ``gamma``) at ``dt`` [s]; cached (the model is kept alive with them, so its
+    ``id`` is not reused)."""
+    key = (id(model), float(dt), float(integrator.beta), float(integrator.gamma))
+    hit = _CACHE.get(key)
+    if hit is not None and hit[0] is model:
+        _CACHE.move_to_end(key)
+        return hit[1]
+    ops = _build(model, integrator.gamma * dt, integrator.beta * dt * dt)
+    _CACHE[key] = (model, ops)
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return ops
+
+
+def _build(model: Any, c_v: float, c_d: float) -> ImplicitOperators:
+    nv, nt = model.n_v, model.n_t
+    vehicle, ranges, Hv = _vehicle(model, c_v, c_d)
+    if model.on_fixed_mesh:
+        factor, response, Et = _mesh_track(model, c_v, c_d)
+    else:
+        factor, response, Et = _banded_track(model, c_v, c_d, Hv)
+    effective = np.zeros((nv + nt, nv + nt))
+    effective[:nv, :nv] = Hv
+    effective[nv:, nv:] = Et
+    return ImplicitOperators(c_v=float(c_v), c_d=float(c_d), vehicle=vehicle, ranges=ranges,
+                             track_factor=factor, track_response=response,
+                             effective=effective)
+
+
+def _vehicle(model: Any, c_v: float, c_d: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    nv, nw = model.n_v, model.n_w
+    if nv == 0:
+        return (np.zeros((1, max(nw, 1))), np.zeros((1, 4), dtype=np.int32),
+                np.zeros((0, 0)))
+    A_K, A_C, W = np.asarray(model.A_K), np.asarray(model.A_C), np.asarray(model.W)
+    Hv = np.zeros((nv, nv))
+    ranges = np.zeros((nv, 4), dtype=np.int32)
+    for lo, hi in vehicle_blocks(A_K, A_C):
+        block = np.eye(hi - lo) + c_v * A_C[lo:hi, lo:hi] + c_d * A_K[lo:hi, lo:hi]
+        Hv[lo:hi, lo:hi] = np.linalg.inv(block)
+        ranges[lo:hi, 0], ranges[lo:hi, 1] = lo, hi
+    HW = Hv @ W
+    for i in range(nv):
+        wheels = np.flatnonzero(HW[i] != 0.0)
+        if wheels.size:
+            ranges[i, 2], ranges[i, 3] = wheels[0], wheels[-1] + 1
+    return np.ascontiguousarray(np.hstack([Hv, HW])), ranges, Hv
+
+
+def vehicle_blocks(A_K: np.ndarray, A_C: np.ndarray) -> list[tuple[int, int]]:
+    """The vehicle DOFs' uncoupled blocks ``[lo, hi)`` (a train: one per vehicle): the
+    connected components of the nonzero pattern of ``A_K`` and ``A_C``, each a contiguous
+    range of DOFs (else the whole vehicle is one block)."""
+    n = A_K.shape[0]
+    pattern = (A_K != 0) | (A_C != 0) | np.eye(n, dtype=bool)
+    count, labels = csgraph.connected_components(csr_matrix(pattern | pattern.T),
+                                                 directed=False)
+    blocks = []
+    for c in range(count):
+        idx = np.flatnonzero(labels == c)
+        if idx[-1] - idx[0] + 1 != idx.size:
+            return [(0, n)]
+        blocks.append((int(idx[0]), int(idx[-1]) + 1))
+    return sorted(blocks)
+
+
+def _banded_track(model: Any, c_v: float, c_d: float, Hv: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    nv, nt, nw, b = model.n_v, model.n_t, model.n_w, model.band
+    if nt == 0:
+        return np.zeros((1, 1)), np.zeros((max(nw, 1), max(nw, 1))), np.zeros((0, 0))
+    A = (np.eye(nt) + c_v * from_band(np.asarray(model.track_C), nt)
+         + c_d * from_band(np.asarray(model.track_K), nt))
+    factor = triangular_factor(A, b)
+    Ainv = np.linalg.inv(A)
+    loads = np.zeros((nt, nw))  # track acceleration per newton of each contact force
+    rails = np.zeros((nw, nt))  # the rail displacement under each wheel
+    for j in range(nw):
+        for s in range(2):
+            i = int(model.contact_index[j, s])
+            if i >= 0:
+                loads[i - nv, j] += model.contact_load[j, s]
+                rails[j, i - nv] += model.contact_weight[j, s]
+    response = np.ascontiguousarray(rails @ Ainv @ loads)
+    return factor, response, Ainv
+
+
+def _mesh_track(model: Any, c_v: float, c_d: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    m = model.mesh
+    S = m.M + c_v * m.support_damping() + c_d * m.support_stiffness(np.ones(m.n_s))
+    factor = triangular_factor(S, m.band)
+    Sinv = np.linalg.inv(S)
+    return factor, np.ascontiguousarray(Sinv), Sinv @ m.M
