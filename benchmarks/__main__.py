@@ -9,6 +9,8 @@ Benchmarks (each takes its own options; ``python -m benchmarks BENCHMARK --help`
 * ``mesh``: the fixed-mesh problems (bogie-ch6 on fe-discrete, class-181 on the 10 m bridge)
   against numpy, numba and JAX (:mod:`benchmarks.bench_mesh`);
 * ``packs``: the production kernel at each pack size L (:mod:`benchmarks.bench_packs`);
+* ``implicit``: the implicit step against RK4 on the tracks with a mesh, same profiles
+  (:mod:`benchmarks.bench_implicit`);
 * ``simd``: the SIMD-across-realisations experiment (:mod:`benchmarks.simd_experiment`);
 * ``summarise``: ranges over repeated ``--json`` results (:mod:`benchmarks.summarise`);
 * ``costs``: what each shipped campaign costs on this machine at its own size, a markdown
@@ -33,6 +35,7 @@ BENCHMARKS: dict[str, str] = {
     "wagon": "bench_wagon",
     "mesh": "bench_mesh",
     "packs": "bench_packs",
+    "implicit": "bench_implicit",
     "simd": "simd_experiment",
     "summarise": "summarise",
     "costs": "campaign_costs",

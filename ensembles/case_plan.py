@@ -274,7 +274,7 @@ def _time_step(case, model, lin: LinearSystem | None) -> tuple[float, StepChoice
     if dt > COARSE_FACTOR * choice.dt:
         warnings.warn(f"case {case.index}: run.dt = {dt:g} s is {dt / choice.dt:.1f} times the "
                       f"accuracy step {choice.dt:.3g} s of {run.integrator} (set by the "
-                      f"{choice.reason}; docs/campaign.md, 'The time step')", stacklevel=3)
+                      f"{choice.reason} rule; docs/model.md §7)", stacklevel=3)
     return dt, choice
 
 

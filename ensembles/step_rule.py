@@ -1,7 +1,7 @@
 """The accuracy rule of ``run.dt = "auto"`` for the implicit (Newmark) step.
 
 An implicit step has no stability bound, so its step is set by what the results need to
-resolve (docs/campaign.md, "The time step"). ``dt`` is the smallest of:
+resolve (docs/model.md §7, "Implicit step rule"). ``dt`` is the smallest of:
 
 * **profile**: ``PROFILE_RESOLUTION / (c Omega_max)``, the highest excitation frequency
   of the irregularity band (``Omega_max`` [rad/m], the PSD's upper band edge) resolved to

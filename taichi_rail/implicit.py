@@ -25,7 +25,7 @@ evaluates at the predictor state, and enter the effective matrix at their nomina
 the step is then Newmark's on the true model with the mass raised by ``beta dt² (K_nominal
 - K_true)`` on those DOFs, a perturbation of second order in ``dt`` (a hung sleeper at
 ``dt = 1e-4`` s: 0.2 % of the sleeper's mass), stable while the true support is not
-stiffer than the nominal one (docs/model.md §11).
+stiffer than the nominal one (docs/model.md §7).
 """
 
 from __future__ import annotations
@@ -55,7 +55,7 @@ class ImplicitOperators:
     vehicle: ``[H_v | H_v W]`` (n_v, n_v + n_w) [-, 1/kg] (one zero row without vehicle DOFs).
     ranges: per vehicle DOF ``[k_lo, k_hi, w_lo, w_hi]`` (n_v, 4) int32: the columns of its
         vehicle block (where ``A_K``, ``A_C`` and ``H_v`` may be nonzero) and the wheels where
-        ``H_v W`` may be (one zero row without vehicle DOFs).
+        ``W`` or ``H_v W`` may be nonzero (one zero row without vehicle DOFs).
     track_factor: the track's effective matrix in banded factor storage (n_t, 2 b + 1)
         (co-moving: ``A_t``; fixed mesh: ``S_t``), one zero element without track DOFs.
     track_response: co-moving tracks: the track part of the flexibility (n_w, n_w) [m/N per
@@ -119,7 +119,7 @@ def _vehicle(model: Any, c_v: float, c_d: float
         ranges[lo:hi, 0], ranges[lo:hi, 1] = lo, hi
     HW = Hv @ W
     for i in range(nv):
-        wheels = np.flatnonzero(HW[i] != 0.0)
+        wheels = np.flatnonzero((HW[i] != 0.0) | (W[i] != 0.0))
         if wheels.size:
             ranges[i, 2], ranges[i, 3] = wheels[0], wheels[-1] + 1
     return np.ascontiguousarray(np.hstack([Hv, HW])), ranges, Hv

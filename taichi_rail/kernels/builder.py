@@ -272,25 +272,47 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     def record_wheels(P, y: ti.template(), stats: ti.template(), p, t_next, c, dt, level,
                       ps: ti.template(), wx: ti.template(), xoff, track: ti.template()):
         # the running reductions of every wheel, in place in ``stats`` (records.stats, pack
-        # layout; ps: the static loads, wx: the wheel positions); selects, not branches
-        # (this block is unrolled for every wheel)
-        for j in ti.static(range(nw)):
-            Pj = row(P, j)
-            dP = Pj - ps[j]
-            put4(stats, p, j, COUNT, ld4(stats, p, j, COUNT) + 1.0)
-            put4(stats, p, j, SUM, ld4(stats, p, j, SUM) + dP)
-            put4(stats, p, j, SUMSQ, ld4(stats, p, j, SUMSQ) + dP * dP)
-            put4(stats, p, j, MAX, ti.max(ld4(stats, p, j, MAX), Pj))
-            put4(stats, p, j, MIN, ti.min(ld4(stats, p, j, MIN), Pj))
-            put4(stats, p, j, LOSS, ld4(stats, p, j, LOSS) + ti.select(Pj <= 0.0, dt, 0.0))
-            above = ti.select(dP > level, 1.0, 0.0)
-            was = ld4(stats, p, j, ABOVE)
-            put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
-                 + ti.select((above == 1.0) & (was == 0.0), 1.0, 0.0))
-            put4(stats, p, j, ABOVE, above)
-            put4(stats, p, j, RAIL_MAX,
-                 ti.max(ld4(stats, p, j, RAIL_MAX),
-                        rail(y, p, j, c * t_next + wx[j] - xoff, track)))
+        # layout; ps: the static loads, wx: the wheel positions); selects, not branches.
+        # Unrolled over the wheels where the contact law is (few wheels, cheap rail), a
+        # run-time loop otherwise (a train's 20 wheels: the same arithmetic per wheel, so
+        # the same bits, and seconds less to compile)
+        if ti.static(unroll):
+            for j in ti.static(range(nw)):
+                record_wheel(row(P, j), j, y, stats, p, t_next, c, dt, level, ps, wx, xoff,
+                             track)
+        else:
+            for j in range(nw):
+                record_wheel(pk.row_at(P, j), j, y, stats, p, t_next, c, dt, level, ps, wx,
+                             xoff, track)
+
+    @ti.func
+    def record_wheel(Pj, j, y: ti.template(), stats: ti.template(), p, t_next, c, dt, level,
+                     ps: ti.template(), wx: ti.template(), xoff, track: ti.template()):
+        dP = Pj - ps[j]
+        put4(stats, p, j, COUNT, ld4(stats, p, j, COUNT) + 1.0)
+        put4(stats, p, j, SUM, ld4(stats, p, j, SUM) + dP)
+        put4(stats, p, j, SUMSQ, ld4(stats, p, j, SUMSQ) + dP * dP)
+        put4(stats, p, j, MAX, ti.max(ld4(stats, p, j, MAX), Pj))
+        put4(stats, p, j, MIN, ti.min(ld4(stats, p, j, MIN), Pj))
+        put4(stats, p, j, LOSS, ld4(stats, p, j, LOSS) + ti.select(Pj <= 0.0, dt, 0.0))
+        above = ti.select(dP > level, 1.0, 0.0)
+        was = ld4(stats, p, j, ABOVE)
+        put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
+             + ti.select((above == 1.0) & (was == 0.0), 1.0, 0.0))
+        put4(stats, p, j, ABOVE, above)
+        put4(stats, p, j, RAIL_MAX,
+             ti.max(ld4(stats, p, j, RAIL_MAX),
+                    rail(y, p, j, c * t_next + wx[j] - xoff, track)))
+
+    @ti.func
+    def keep_history(history: ti.template(), P, r, k, l: ti.template()):
+        # realisation r's contact forces (lane l of P) at history step k
+        if ti.static(unroll):
+            for j in ti.static(range(nw)):
+                history[r, k, j] = P[j, l]
+        else:
+            for j in range(nw):
+                history[r, k, j] = P[j, l]
 
     def implicit_of(model_pack):
         # the implicit operators' pack (compile time, in ti.static): only implicit kernels
@@ -332,8 +354,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                     if kh_idx < records.history.shape[1]:
                         for l in ti.static(range(L)):
                             if p * L + l < n_keep:
-                                for j in ti.static(range(nw)):
-                                    records.history[p * L + l, kh_idx, j] = P[j, l]
+                                keep_history(records.history, P, p * L + l, kh_idx, l)
             for j in ti.static(range(nw)):
                 put(state.force, p, j, row(P, j))
 
@@ -348,6 +369,24 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
     the track's from its hook (:meth:`TrackHook.implicit_functions`)."""
     ld, put, splat, vsqrt = pk.ld, pk.put, pk.splat, pk.vsqrt
     track_effective, track_respond, track_flex = hook.implicit_functions(ti, pk)
+    track_accel = hook.functions(ti, pk)[1]
+
+    @ti.func
+    def accel(model: ti.template(), u: ti.template(), ud: ti.template(), p, P, t, xoff,
+              out: ti.template()):
+        # every DOF's acceleration, the vehicle's in run-time loops within its blocks (the
+        # kernel's explicit ``accel`` unrolls them, which a train would compile for a minute)
+        if ti.static(nv > 0):
+            for i in range(nv):
+                acc = splat(model.vehicle.gravity[i])
+                for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):
+                    acc = acc - (model.vehicle.A_K[i, k] * ld(u, p, k)
+                                 + model.vehicle.A_C[i, k] * ld(ud, p, k))
+                for j in range(model.implicit.ranges[i, 2], model.implicit.ranges[i, 3]):
+                    acc = acc - model.vehicle.W[i, j] * pk.row_at(P, j)
+                put(out, p, i, acc)
+        track_accel(u, ud, p, P, positions(t, model.speed, model.wheels.x, xoff), model.track,
+                    out)
 
     @ti.func
     def effective(model: ti.template(), u: ti.template(), ud: ti.template(), p, t, xoff,
@@ -412,7 +451,7 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
         track_respond(p, w, at, positions(t, model.speed, model.wheels.x, xoff), model.track,
                       model.implicit, out)
 
-    return dict(effective=effective, compressions=compressions, law=law,
+    return dict(accel=accel, effective=effective, compressions=compressions, law=law,
                 flexibility=flexibility, respond=respond)
 
 

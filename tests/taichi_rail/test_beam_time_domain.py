@@ -328,7 +328,6 @@ def test_linearised_monte_carlo_on_the_beam_quick():
     assert 3.0e-3 < rd["q05"] <= rd["q50"] <= rd["q95"] <= rd["max"] < 4.0e-3
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(("speed", "size"), [(20.0, 48), (40.0, 48)])
 def test_linearised_monte_carlo_on_the_beam(speed, size):
     """bogie-ch5 on beam-fd, fra-fryba class 4, linearised Hertz: 48 realisations, a 200 m
@@ -338,6 +337,8 @@ def test_linearised_monte_carlo_on_the_beam(speed, size):
     matrices, convective terms, contact interpolation, excitation delay) to ~5 %. The FD
     matrices' own receptance gives sigma_P within 0.02 % of the infinite beam's, so the two
     z-scores differ by far less than the sampling error: FD model error and sampling error
-    are separated. About 7 min on 2 cores."""
+    are separated. The default method (the implicit step, 1.46e-4 s): 8 s on 2 cores (7 min
+    with RK4 at its stability step, when this test was kept out of CI); measured z 0.80 /
+    0.76 at 20 m/s and -0.59 / -0.58 at 40 m/s."""
     warmup = 3.0 * speed
     _mc_check(speed, size, warmup + 200.0, warmup)

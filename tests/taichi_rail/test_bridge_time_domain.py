@@ -36,7 +36,8 @@ def _taichi():
 
 def _text(*, vehicle: str, speed: float, distance: float, warmup: float = 0.0,
           elements: int = 24, irregularity: str = 'psd = "none"', size: int = 1,
-          chunk: int = 256, span: float = 10.0, I: float = 0.014) -> str:
+          chunk: int = 256, span: float = 10.0, I: float = 0.014,
+          integrator: str = "auto") -> str:
     return f"""
 [campaign]
 name = "bridge-td"
@@ -54,6 +55,7 @@ elements = {elements}
 speed = {speed}
 distance = {distance}
 warmup = {warmup}
+integrator = "{integrator}"
 [ensemble]
 size = {size}
 chunk = {chunk}
@@ -69,16 +71,18 @@ def _closed_f1(b: BridgeTrack) -> float:
     return math.pi / (2 * b.span**2) * math.sqrt(b.EI / b.mu)
 
 
-def _moving_force(alpha: float, elements: int, distance: float | None = None):
+def _moving_force(alpha: float, elements: int, distance: float | None = None,
+                  integrator: str = "rk4"):
     """(IF, IF of the moment, result) of one constant force P at α = v/(2 f1 L) over the
     10 m Table 7.1 span; ``distance`` [m] default L(1 + 2α): the force's passage and one
     fundamental period of free vibration after it leaves (which contains the free
-    vibration's maximum, every ω_j being a multiple of ω1)."""
+    vibration's maximum, every ω_j being a multiple of ω1). ``integrator`` ``"rk4"``: the
+    mesh's convergence to the series, integration error far below it."""
     b = BridgeTrack()
     v = 2 * _closed_f1(b) * b.span * alpha
     d = b.span * (1 + 2 * alpha) if distance is None else distance
     r = _run(_text(vehicle=f'preset = "moving-force"\nload = {P}', speed=v, distance=d,
-                   elements=elements))
+                   elements=elements, integrator=integrator))
     assert r.unstable.sum() == 0
     return r.outputs["impact_factor"][0], r.outputs["impact_factor_moment"][0], r
 
@@ -151,6 +155,19 @@ def test_moving_force_through_the_kernel_matches_fryba(fine_runs):
         # the run covers the series' maximum: the leading (only) force has travelled past
         # where the maximum occurs, θ·L/π
         assert r.steps * r.dt * r.speed > detail[a].theta * 10.0 / math.pi
+
+
+def test_default_method_moving_force_matches_fryba(fine_runs):
+    """The default method (the implicit step at its accuracy step: the 1e-3 s cap or the
+    element crossing over 10, 50-400 times RK4's)
+    against the series at 48 elements, |IF/Frýba − 1| <= 1e-3 (measured: 1.6e-4 at α = 0.1,
+    where the bridge's fundamental has the fewest steps per period relative to its
+    passage, and within 1e-4 of RK4 at every α)."""
+    for a in ALPHAS:
+        fe, _, r = _moving_force(a, 48, integrator="auto")
+        assert r.dt > 50 * fine_runs[a][2].dt  # the implicit step, far above RK4's
+        assert fe == pytest.approx(fryba_impact_factor_detail(a).value, rel=1e-3), a
+        assert fe == pytest.approx(fine_runs[a][0], rel=2e-4), a
 
 
 def test_moving_force_moment_matches_the_series(fine_runs):
