@@ -19,6 +19,7 @@ import argparse
 import dataclasses
 import json
 import math
+import sys
 import time
 import warnings
 from pathlib import Path
@@ -46,10 +47,20 @@ def _case(problem: str, integrator: str, realisations: int):
     run = case.run
     if distance:
         run = dataclasses.replace(run, distance=distance, warmup=warmup)
+    if integrator == "auto":  # as the spec resolves it: the track's method
+        integrator = case.system.track.DEFAULT_INTEGRATOR
     run = dataclasses.replace(run, integrator=integrator, dt="auto")
-    size = min(realisations, case.ensemble.size) if problem == "fe-wheel-flat" else realisations
+    # the case's own size where it is small (the wheel flat's phase grid; the track on the
+    # bridge, whose RK4 run costs about a minute per realisation)
+    own = problem in ("fe-wheel-flat", "track-on-bridge")
+    size = min(realisations, case.ensemble.size) if own else realisations
     ens = dataclasses.replace(case.ensemble, size=size, chunk=size)
-    return dataclasses.replace(case, run=run, ensemble=ens)
+    case = dataclasses.replace(case, run=run, ensemble=ens)
+    if problem == "fe-discrete":  # the random profile alone (the campaign's dipped joint
+        from ensembles.case_plan import Defects  # lies beyond the shortened run)
+
+        case = dataclasses.replace(case, defects=Defects())
+    return case
 
 
 def _timed(case, seed: int):
@@ -131,7 +142,10 @@ def main(argv: list[str] | None = None) -> int:
     from taichi_rail import backend
 
     backend.init("cpu", threads=a.threads)
-    results = [run_problem(n, a.realisations) for n in names]
+    results = []
+    for n in names:
+        results.append(run_problem(n, a.realisations))
+        print(format_rows(results[-1:]).splitlines()[-1], file=sys.stderr, flush=True)
     if a.json:
         print(json.dumps(results, indent=1))
     else:

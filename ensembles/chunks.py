@@ -45,6 +45,12 @@ from .sampling import ProfileSampler
 RUNAWAY = 100.0
 """A realisation whose |P - P_s| exceeds RUNAWAY x P_s is flagged unstable."""
 
+RUNAWAY_DISPLACEMENT = 1.0
+"""A realisation with any displacement beyond this [m, rad] at the end of its run is flagged
+unstable: no vertical railway displacement or rotation comes near it, and it is where a
+step whose Newton did not converge sends the state (the forces
+:data:`taichi_rail.integrators.NOT_CONVERGED_FORCE`)."""
+
 SEGMENTS = 20
 """Kernel calls per chunk (at least 1000 steps each): the progress granularity."""
 
@@ -119,6 +125,8 @@ def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray,
     stability bound (module doc)."""
     s = records.stats
     bad = ~np.all(np.isfinite(state.y), axis=1) | ~np.all(np.isfinite(state.v), axis=1)
+    with np.errstate(invalid="ignore"):
+        bad |= np.any(np.abs(state.y) > RUNAWAY_DISPLACEMENT, axis=1)
     bad |= ~np.all(np.isfinite(s[..., SUMSQ]), axis=1)
     with np.errstate(invalid="ignore"):
         recorded = s[..., COUNT] > 0

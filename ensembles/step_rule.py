@@ -11,9 +11,14 @@ resolve (docs/model.md §7, "Implicit step rule"). ``dt`` is the smallest of:
   resonance of wheel, Hertz spring and rail (:func:`contact_resonance`): the highest
   natural frequency of the linearised vehicle-track system among the modes that store at
   least :data:`HERTZ_ENERGY_SHARE` of their strain energy in the Hertz springs. Loss of
-  contact, re-contact impacts and wheel flats excite it; at ``omega_c dt = 1`` its period
-  has 6.3 steps and a wheel-flat impact peak on ``fe-discrete`` is 0.05 % from converged
-  RK4 (``benchmarks/README.md``, "Implicit step");
+  contact, re-contact impacts and wheel flats excite it: at ``omega_c dt = 1`` (6.3 steps
+  per period) bogie-ch5 on the beam over a rough ``fra`` profile that lifts the wheels has
+  its sigma_P within 0.02 % and its mean maximum within 0.25 % of RK4. On a **discretely
+  supported** rail (``fe-discrete``, the track on the bridge) the sleeper passing drives the
+  contact resonance steadily through its harmonics, so it must be resolved in frequency:
+  ``DISCRETE_SUPPORT_RESOLUTION / omega_c`` (the trapezoidal rule's 1 % phase error; at
+  ``omega_c dt = 1`` class-181's sigma_P on the track on the bridge was 5 % off RK4, and a
+  wheel flat's impact peak 1.25 %) (``benchmarks/README.md``, "The implicit step");
 * **defects**: a wheel flat's contact length or a dipped joint's half length over ``c``,
   divided by :data:`DEFECT_STEPS`;
 * **mesh**: on a fixed mesh, the time a wheel takes to cross one element, divided by
@@ -41,7 +46,10 @@ PROFILE_RESOLUTION = 0.35
 """``omega dt`` [-] at the top of the irregularity band (1 % phase error)."""
 
 CONTACT_RESOLUTION = 1.0
-"""``omega_c dt`` [-] at the contact resonance."""
+"""``omega_c dt`` [-] at the contact resonance (continuously supported rail, no rail)."""
+
+DISCRETE_SUPPORT_RESOLUTION = 0.35
+"""``omega_c dt`` [-] at the contact resonance on a discretely supported rail."""
 
 HERTZ_ENERGY_SHARE = 0.1
 """A mode is a contact mode when its Hertz springs hold at least this share of its strain
@@ -91,7 +99,9 @@ def accuracy_dt(case: Any, model: Any, lin: Any) -> StepChoice:
     if not model.prescribed:
         omega = contact_resonance(model, lin)
         f_c = omega / (2.0 * math.pi)
-        limits["contact"] = CONTACT_RESOLUTION / omega
+        discrete = case.system.track.discrete_supports
+        limits["contact"] = (DISCRETE_SUPPORT_RESOLUTION if discrete
+                             else CONTACT_RESOLUTION) / omega
     lengths = [spec.flat.length for spec in case.defects.flats]
     lengths += [spec.half_length for spec in case.defects.joints]
     if lengths:

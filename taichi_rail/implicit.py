@@ -58,8 +58,11 @@ class ImplicitOperators:
         ``W`` or ``H_v W`` may be nonzero (one zero row without vehicle DOFs).
     track_factor: the track's effective matrix in banded factor storage (n_t, 2 b + 1)
         (co-moving: ``A_t``; fixed mesh: ``S_t``), one zero element without track DOFs.
-    track_response: co-moving tracks: the track part of the flexibility (n_w, n_w) [m/N per
-        s²] (times ``beta dt²`` in the kernel); fixed mesh: ``S_t^-1`` (n_t, n_t) [1/kg].
+    track_response: co-moving tracks: ``[F_t | Zᵀ]`` (n_w, n_w + n_t): the track part of the
+        flexibility [m/N per s²] (times ``beta dt²`` in the kernel) and, per wheel, the
+        track's accelerations per newton of its contact force ``Z = A_t^-1 M_t^-1 B``
+        [1/kg]; fixed mesh: ``S_t^-1`` (n_t, n_t) [1/kg] (symmetric: row ``d`` is the
+        response to a unit load on DOF ``d``).
     effective: the whole ``A_eff^-1`` in acceleration form (n, n): the accelerations at the
         end of the step are ``effective @ accel(y*, v*, P)`` (the numpy reference).
     """
@@ -146,7 +149,7 @@ def _banded_track(model: Any, c_v: float, c_d: float, Hv: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     nv, nt, nw, b = model.n_v, model.n_t, model.n_w, model.band
     if nt == 0:
-        return np.zeros((1, 1)), np.zeros((max(nw, 1), max(nw, 1))), np.zeros((0, 0))
+        return np.zeros((1, 1)), np.zeros((max(nw, 1), max(nw, 1) + 1)), np.zeros((0, 0))
     A = (np.eye(nt) + c_v * from_band(np.asarray(model.track_C), nt)
          + c_d * from_band(np.asarray(model.track_K), nt))
     factor = triangular_factor(A, b)
@@ -159,7 +162,8 @@ def _banded_track(model: Any, c_v: float, c_d: float, Hv: np.ndarray
             if i >= 0:
                 loads[i - nv, j] += model.contact_load[j, s]
                 rails[j, i - nv] += model.contact_weight[j, s]
-    response = np.ascontiguousarray(rails @ Ainv @ loads)
+    Z = Ainv @ loads  # (n_t, n_w): the track's accelerations per newton at each wheel
+    response = np.ascontiguousarray(np.hstack([rails @ Z, Z.T]))
     return factor, response, Ainv
 
 

@@ -362,6 +362,11 @@ class Zhai(Integrator):
         return np.vstack([q_new, v_new, acc])
 
 
+NOT_CONVERGED_FORCE = 1.0e30
+"""The contact force [N] Newmark's step gives a realisation whose Newton did not converge:
+far beyond the runner's runaway limit, so the realisation is flagged unstable."""
+
+
 @dataclass(frozen=True)
 class Newmark(Integrator):
     """Newmark's implicit method (average acceleration: ``beta = 1/4``, ``gamma = 1/2``),
@@ -394,8 +399,9 @@ class Newmark(Integrator):
     ----------
     beta, gamma: Newmark's parameters [-].
     tolerance: Newton's tolerance on the force increment relative to the static load [-].
-    max_iterations: Newton iterations at most per step (a realisation still moving then is
-        left where it is; the runner's checks flag a force that has run away).
+    max_iterations: Newton iterations at most per step; a realisation not converged then
+        gets the contact forces :data:`NOT_CONVERGED_FORCE`, which the runner's runaway
+        check flags unstable (never averaged in).
     """
 
     name: str = "newmark"
@@ -461,7 +467,7 @@ class Newmark(Integrator):
             active &= ~np.all(np.abs(step) <= self.tolerance * scale, axis=1)
             if not active.any():
                 break
-        return P
+        return np.where(active[:, None], NOT_CONVERGED_FORCE, P)
 
     def taichi_step(self, ti, pk, n, rhs):
         """Newmark's step on every DOF of a pack (see :meth:`Integrator.taichi_step`).
@@ -527,6 +533,9 @@ class Newmark(Integrator):
                 active = ti.select(converged > 0.0, 0.0, active)
                 if active.sum() == 0.0:
                     break
+            for j in range(nw):  # not converged: a force the runner flags (never used)
+                put(w, p, P0 + j, ti.select(active > 0.0, NOT_CONVERGED_FORCE,
+                                            ld(w, p, P0 + j)))
 
         @ti.func
         def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,

@@ -41,21 +41,38 @@ def factor_solve_function(ti: Any, pk: Any, nv: int, nt: int, b: int) -> Any:
     - 1`` of pack ``r`` of ``out`` with ``x``, ``A x = out``, for the factor storage ``F``
     (nt, 2 b + 1) of :func:`taichi_rail.banded.triangular_factor` (forward, then back
     substitution; the numpy twin is :func:`taichi_rail.banded.solve_factored`)."""
-    ld, put = pk.ld, pk.put
+    ld, put, splat = pk.ld, pk.put, pk.splat
 
     @ti.func
     def solve(out: ti.template(), r, F: ti.template()):
+        # the last b results of each sweep stay in registers (w[0] the oldest): the
+        # recurrence then waits on arithmetic, not on a store and reload of what it just
+        # wrote (a latency-bound sweep ran at ~30 cycles per row with the reload); before
+        # the first b rows the window holds zeros, which meet zero coefficients there
+        w = [splat(0.0) for _ in ti.static(range(max(b, 1)))]
         for i in range(nt):
             acc = ld(out, r, nv + i)
             for q in ti.static(range(b)):
-                acc = acc - F[i, q] * ld(out, r, nv + ti.max(0, i - b + q))
-            put(out, r, nv + i, acc * F[i, b])
+                acc = acc - F[i, q] * w[q]
+            x = acc * F[i, b]
+            put(out, r, nv + i, x)
+            for q in ti.static(range(b - 1)):
+                w[q] = w[q + 1]
+            if ti.static(b > 0):
+                w[b - 1] = x
+        for q in ti.static(range(b)):
+            w[q] = splat(0.0)
         for ii in range(nt):
             i = nt - 1 - ii
             acc = ld(out, r, nv + i)
             for q in ti.static(range(1, b + 1)):
-                acc = acc - F[i, b + q] * ld(out, r, nv + ti.min(nt - 1, i + q))
-            put(out, r, nv + i, acc * F[i, b])
+                acc = acc - F[i, b + q] * w[q - 1]
+            x = acc * F[i, b]
+            put(out, r, nv + i, x)
+            for q in ti.static(range(b - 1, 0, -1)):
+                w[q] = w[q - 1]
+            if ti.static(b > 0):
+                w[0] = x
 
     return solve
 
@@ -139,10 +156,11 @@ class BandedTrackHook(TrackHook):
     def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
         """The implicit step's track functions (:class:`TrackHook`): ``A_t`` is applied by
         its banded factor (``imp.track_factor``) after the explicit accelerations; the
-        flexibility is constant (``imp.track_response``, the contact DOFs do not move)."""
+        flexibility and the responses to the contact forces are constant
+        (``imp.track_response``: the contact DOFs do not move)."""
         nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
         nw = len(contact)
-        ld, put, add, splat = pk.ld, pk.put, pk.add, pk.splat
+        ld, put, splat = pk.ld, pk.put, pk.splat
         accel = self.functions(ti, pk)[1]
         solve = factor_solve_function(ti, pk, nv, nt, b)
         L = pk.L
@@ -157,13 +175,14 @@ class BandedTrackHook(TrackHook):
         @ti.func
         def respond(r, w: ti.template(), at, xs, track: ti.template(), imp: ti.template(),
                     out: ti.template()):
+            # the precomputed responses Z (imp.track_response[j, n_w + i]): independent
+            # multiply-adds, where a second banded solve would be a latency-bound recurrence
             if ti.static(nt > 0):
                 for i in range(nt):
-                    put(out, r, nv + i, splat(0.0))
-                for j in ti.static(range(nw)):
-                    for s in ti.static(range(2)):
-                        add(out, r, contact[j][s], track.load[j, s] * ld(w, r, at + j))
-                solve(out, r, imp.track_factor)
+                    acc = splat(0.0)
+                    for j in ti.static(range(nw)):
+                        acc = acc + imp.track_response[j, nw + i] * ld(w, r, at + j)
+                    put(out, r, nv + i, acc)
 
         @ti.func
         def flex(j, k, xs, track: ti.template(), imp: ti.template()):

@@ -372,16 +372,22 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
     track_accel = hook.functions(ti, pk)[1]
 
     @ti.func
+    def vehicle_forces(model: ti.template(), u: ti.template(), ud: ti.template(), p, i):
+        # vehicle DOF i's ``g - A_K u - A_C u'`` [m/s²], over its block (run-time loops: the
+        # kernel's explicit ``accel`` unrolls them, which a train would compile for a minute)
+        acc = splat(model.vehicle.gravity[i])
+        for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):
+            acc = acc - (model.vehicle.A_K[i, k] * ld(u, p, k)
+                         + model.vehicle.A_C[i, k] * ld(ud, p, k))
+        return acc
+
+    @ti.func
     def accel(model: ti.template(), u: ti.template(), ud: ti.template(), p, P, t, xoff,
               out: ti.template()):
-        # every DOF's acceleration, the vehicle's in run-time loops within its blocks (the
-        # kernel's explicit ``accel`` unrolls them, which a train would compile for a minute)
+        # every DOF's acceleration under the contact forces P
         if ti.static(nv > 0):
             for i in range(nv):
-                acc = splat(model.vehicle.gravity[i])
-                for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):
-                    acc = acc - (model.vehicle.A_K[i, k] * ld(u, p, k)
-                                 + model.vehicle.A_C[i, k] * ld(ud, p, k))
+                acc = vehicle_forces(model, u, ud, p, i)
                 for j in range(model.implicit.ranges[i, 2], model.implicit.ranges[i, 3]):
                     acc = acc - model.vehicle.W[i, j] * pk.row_at(P, j)
                 put(out, p, i, acc)
@@ -393,11 +399,7 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
                   out: ti.template(), scratch: ti.template()):
         if ti.static(nv > 0):
             for i in range(nv):
-                acc = splat(model.vehicle.gravity[i])
-                for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):
-                    acc = acc - (model.vehicle.A_K[i, k] * ld(u, p, k)
-                                 + model.vehicle.A_C[i, k] * ld(ud, p, k))
-                put(scratch, p, i, acc)
+                put(scratch, p, i, vehicle_forces(model, u, ud, p, i))
             for i in range(nv):
                 acc = splat(0.0)
                 for k in range(model.implicit.ranges[i, 0], model.implicit.ranges[i, 1]):

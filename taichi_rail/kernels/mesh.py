@@ -275,8 +275,8 @@ class MeshTrackHook(TrackHook):
     def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
         """The implicit step's track functions (:class:`TrackHook`): the forces solved by the
         Cholesky factor of ``S_t`` (``imp.track_factor``) instead of the mass's, and the
-        flexibility between two contact points from ``S_t^-1`` (``imp.track_response``)
-        and the shape functions where the wheels are."""
+        flexibility between two contact points and the response to the contact forces from
+        ``S_t^-1`` (``imp.track_response``) and the shape functions where the wheels are."""
         nv, nt, nw = self.n_v, self.n_t, self.n_w
         put, ld, splat = pk.put, pk.ld, pk.splat
         self.functions(ti, pk)
@@ -291,11 +291,18 @@ class MeshTrackHook(TrackHook):
         @ti.func
         def respond(r, w: ti.template(), at, xs, track: ti.template(), imp: ti.template(),
                     out: ti.template()):
+            # S_t^-1 N P from the rows of S_t^-1 of the loaded DOFs (symmetric): independent
+            # multiply-adds, where a banded solve would be a latency-bound recurrence
             for i in range(nt):
                 put(out, r, nv + i, splat(0.0))
             for j in range(nw):
-                load(out, r, xs[j], ld(w, r, at + j), track)
-            solve(out, r, imp.track_factor)
+                e, xi, on = locate(xs[j], track)
+                Pj = ld(w, r, at + j)
+                for k in ti.static(range(4)):
+                    d, wk = weight(k, e, xi, on, track)
+                    coef = wk * Pj
+                    for i in range(nt):
+                        put(out, r, nv + i, ld(out, r, nv + i) + imp.track_response[d, i] * coef)
 
         @ti.func
         def flex(j, k, xs, track: ti.template(), imp: ti.template()):

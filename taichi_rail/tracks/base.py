@@ -198,6 +198,13 @@ class TrackModel(ABC):
         raise ModelError("track.model", self.model,
                          "a track with co-moving degrees of freedom (rigid, discrete-masses)")
 
+    @property
+    def discrete_supports(self) -> bool:
+        """Whether the rail rests on discrete supports (sleepers): passing them excites the
+        contact resonance at every step, which the implicit step's rule resolves finer
+        (``ensembles.step_rule``)."""
+        return False
+
     def critical_speed(self) -> float | None:
         """The speed [m/s] at which a moving load resonates with the track, or ``None``."""
         return None

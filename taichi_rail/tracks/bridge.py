@@ -190,6 +190,11 @@ class BridgeTrack(TrackModel):
         return np.sqrt(lam) / (2 * np.pi)
 
     # ------------------------------------------------------------------ time domain
+    @property
+    def discrete_supports(self) -> bool:
+        """The track on the bridge rests on sleepers; the bare deck has no rail."""
+        return bool(self.with_track)
+
     def fixed_mesh(self):
         """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of the bridge for the integrators.
 

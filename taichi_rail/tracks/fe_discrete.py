@@ -609,6 +609,11 @@ class FEDiscreteTrack(TrackModel):
         return np.where(on_node, 0.0, g)
 
     # ------------------------------------------------------------------ time domain
+    @property
+    def discrete_supports(self) -> bool:
+        """The rail rests on sleepers."""
+        return True
+
     def fixed_mesh(self):
         """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of this track for the integrators.
 

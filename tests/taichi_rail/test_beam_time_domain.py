@@ -103,13 +103,15 @@ def test_the_beam_is_a_banded_co_moving_track():
 
 
 @pytest.mark.parametrize(("integrator", "linear", "scale"),
-                         [("rk4", False, 30.0), ("rk4", True, 1.0), ("zhai", False, 30.0)])
+                         [("rk4", False, 30.0), ("rk4", True, 1.0), ("zhai", False, 30.0),
+                          ("newmark", False, 30.0), ("newmark", True, 1.0)])
 def test_kernel_matches_reference_on_the_beam(integrator, linear, scale):
     # fra-fryba class 1 scaled x 30: sigma_P 2-70 % of the static load, so the nonlinear law
     # and the beam's bowl move a lot; 2500 steps = 45 ms, the beam's wave transit time of 8 m
     system = _bogie(40.0, linear=linear)
     model = build_model(system)
-    dt = stable_dt(assemble(system), integrator)
+    # the implicit step has no stability bound: it runs at RK4's step (the same events)
+    dt = stable_dt(assemble(system), "rk4" if integrator == "newmark" else integrator)
     steps, R = 2500, 3
     grid, state = _rough(model, 40.0, dt, steps, R, scale=scale)
     ref, ti = state.copy(), state.copy()

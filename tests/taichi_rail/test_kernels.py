@@ -99,6 +99,17 @@ def test_kernel_matches_reference_zhai(preset, track, linear):
     _compare(model, "zhai", dt, grid, state, steps)
 
 
+@pytest.mark.parametrize(("preset", "track", "linear"),
+                         [("bogie-ch6", "masses", False), ("class-181", "rigid", True),
+                          ("coach-2dof", "masses", True)])
+def test_kernel_matches_reference_newmark(preset, track, linear):
+    """The implicit step at the explicit step (the same events as RK4's run), banded
+    tracks and the rigid one; Newton converged per realisation in both."""
+    steps = 4000
+    model, dt, grid, state = _setup(preset, TRACKS[track], linear=linear, steps=steps)
+    _compare(model, "newmark", dt, grid, state, steps)
+
+
 def test_kernel_matches_reference_with_loss_of_contact():
     # a very rough profile (class 1 scaled x 300) lifts the wheels off: the max(delta, 0)
     # branch, the loss-of-contact time and the up-crossings are compared too

@@ -205,8 +205,9 @@ chunk = 1
 
 def test_wheel_flat_peak_over_a_sleeper_matches_fine_rk4():
     """The 90 mm flat's first impact over a sleeper at 40 m/s on fe-discrete: the peak
-    contact force of the accuracy step (the defect rule, 5.6e-5 s) within 1 % of RK4 at 1e-5
-    s (a third of its stability step; measured 0.05 % over the bay's phases)."""
+    contact force of the accuracy step (the contact rule on discrete supports, 3.8e-5 s)
+    within 1 % of RK4 at 1e-5 s (a third of its stability step; measured within 0.33 % over
+    the 12 phases of ch6_wheel_flat's grid, benchmarks/README.md)."""
     new = _run(_flat_case("auto"))
     fine = _run(_flat_case("rk4", 1e-5))
     assert new.summaries["max"][0, 0] == pytest.approx(fine.summaries["max"][0, 0], rel=1e-2)
@@ -243,3 +244,28 @@ def test_rk4_and_zhai_stay_selectable_at_their_stability_step():
     zhai = plan_case(dataclasses.replace(case, run=dataclasses.replace(case.run,
                                                                        integrator="zhai")))
     assert zhai.dt < plan.dt
+
+
+def test_newton_that_does_not_converge_is_flagged():
+    """A Newton stopped before convergence (one iteration allowed, on nonlinear Hertz) gives
+    the realisation :data:`NOT_CONVERGED_FORCE`, which sends its state beyond
+    ``RUNAWAY_DISPLACEMENT``: every realisation is flagged unstable, in the kernel and in the
+    numpy twin; with the default iterations none is."""
+    from taichi_rail.integrators import NOT_CONVERGED_FORCE
+
+    stopped = Newmark(max_iterations=1)
+
+    def advance(model, integrator, *args, **kwargs):
+        kernels.advance(model, stopped, *args, **kwargs)
+
+    case = _beam_case("fra-fryba", 4, size=3, chunk=3, distance=10.0, warmup=2.0)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="case .* recording window")
+        bad = run_case(case, 3, advance=advance)
+    assert bad.unstable.all()
+    assert not _run(case).unstable.any()
+    d0 = np.array([[3e-4, 3e-4]])
+    F = np.array([[1e-9, 2e-10], [2e-10, 1e-9]])
+    P = stopped.newton(d0, F, np.zeros((1, 2)), lambda d: 1e11 * np.maximum(d, 0) ** 1.5,
+                       lambda d: 1.5e11 * np.sqrt(np.maximum(d, 0)), np.full(2, 1e5))
+    assert np.all(P == NOT_CONVERGED_FORCE)
