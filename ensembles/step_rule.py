@@ -126,9 +126,10 @@ def contact_resonance(model: Any, lin: Any) -> float:
         M, _, K = fixed_mesh.linearised_matrices(model, positions)
         G = _mesh_gradient(model, positions)
     w2, phi = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T))
-    w2 = np.maximum(w2, 0.0)
+    elastic = w2 > 1e-12 * np.max(np.abs(w2))  # rigid-body and round-off modes store none
+    w2, phi = w2[elastic], phi[:, elastic]
     hertz = np.sum(np.asarray(model.k_H)[:, None] * (G @ phi) ** 2, axis=0)
-    share = hertz / np.maximum(w2, 1e-300)  # phi is M-normalised: phiᵀ K phi = omega²
+    share = hertz / w2  # phi is M-normalised: phiᵀ K phi = omega²
     contact = share >= HERTZ_ENERGY_SHARE
     if not np.any(contact):
         contact = share == np.max(share)
