@@ -46,8 +46,9 @@ def _at_rest(model, R, support=None, profiles=None):
 
 
 # ---------------------------------------------------------------------------- (a) statics
+@pytest.mark.parametrize("integrator", ["rk4", "newmark"])
 @pytest.mark.parametrize("x_end", [0.3 + 0.6 * SLEEPER, 0.15 + 0.6 * SLEEPER])  # sleeper / 1/4 bay
-def test_slow_moving_force_matches_fine_mesh_statics(x_end):
+def test_slow_moving_force_matches_fine_mesh_statics(x_end, integrator):
     """A 149 kN force moving at 1 m/s for 0.1 m up to ``x_end`` (epb 2, the thesis mesh) vs
     the direct static solution with 16 elements per bay, own weight in both.
 
@@ -58,17 +59,20 @@ def test_slow_moving_force_matches_fine_mesh_statics(x_end):
     functions miss the in-element deflection, so the deflection there is compared after
     adding ``local_flexibility`` (without it: 3.6 % low, checked to be > 1.5 % low).
     Measured: pad and ballast forces within 0.07 %, deflection within 0.004 % (the residual
-    is the quasi-static lag at 1 m/s)."""
+    is the quasi-static lag at 1 m/s). The implicit step runs at the step rule's 1e-3 s cap
+    (100 steps, where RK4 at its stability step takes 3.2e3)."""
     track = FEDiscreteTrack()
     c, dist = 1.0, 0.1
     model = fixed_mesh.build_mesh_model(
         System(MovingForces(STATIC, 1, 0.0), track, HertzContact(), c), x_lead0=x_end - dist)
-    steps = math.ceil(dist / (c * stable_dt_for(fixed_mesh.max_frequency(model), "rk4")))
+    step = (1e-3 if integrator == "newmark"
+            else stable_dt_for(fixed_mesh.max_frequency(model), "rk4"))
+    steps = math.ceil(dist / (c * step))
     dt = dist / (c * steps)
     st = _at_rest(model, 1)
     prof = _grid(1, 1.0, dist)
     rec = Records.empty(1, 1, n_track=model.n_track_stats)
-    kernels.advance(model, "rk4", st, rec, prof, steps=steps, dt=dt)
+    kernels.advance(model, integrator, st, rec, prof, steps=steps, dt=dt)
     t = steps * dt
     u, v = st.y[:, model.n_v:], st.v[:, model.n_v:]
     pad, bal = model.mesh.support_forces(u, v, np.ones((1, track.n_sleepers)))
