@@ -270,7 +270,12 @@ def _time_step(case, model, lin: LinearSystem | None) -> tuple[float, StepChoice
     choice = accuracy_dt(case, model, lin)
     if run.dt == "auto":
         return choice.dt, choice
-    dt = check_dt_against(run.dt, math.inf, run.integrator)
+    dt = run.dt
+    if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not 0 < dt < math.inf:
+        raise ModelError("run.dt", dt, f"'auto' or a time step > 0 [s] ({run.integrator} has "
+                         "no stability bound; its accuracy step here is "
+                         f"{choice.dt:.3g} s)")
+    dt = float(dt)
     if dt > COARSE_FACTOR * choice.dt:
         warnings.warn(f"case {case.index}: run.dt = {dt:g} s is {dt / choice.dt:.1f} times the "
                       f"accuracy step {choice.dt:.3g} s of {run.integrator} (set by the "

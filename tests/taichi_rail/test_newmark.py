@@ -269,3 +269,18 @@ def test_newton_that_does_not_converge_is_flagged():
     P = stopped.newton(d0, F, np.zeros((1, 2)), lambda d: 1e11 * np.maximum(d, 0) ** 1.5,
                        lambda d: 1.5e11 * np.sqrt(np.maximum(d, 0)), np.full(2, 1e5))
     assert np.all(P == NOT_CONVERGED_FORCE)
+
+
+def test_a_user_step_is_taken_and_a_coarse_one_warned_about():
+    """``newmark`` with a given dt: taken as it is (no stability bound), a warning naming the
+    accuracy step above twice it, and one clear error for a step that is not > 0."""
+    from taichi_rail.errors import ModelError
+
+    fine = plan_case(_beam_case("fra-fryba", 4, dt=1e-4))
+    assert fine.dt == 1e-4
+    with pytest.warns(UserWarning, match="accuracy step"):
+        assert plan_case(_beam_case("fra-fryba", 4, dt=1e-3)).dt == 1e-3
+    case = _beam_case("fra-fryba", 4)
+    bad = dataclasses.replace(case, run=dataclasses.replace(case.run, dt=-1.0))
+    with pytest.raises(ModelError, match="run.dt"):
+        plan_case(bad)
