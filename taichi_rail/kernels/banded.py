@@ -161,7 +161,7 @@ class BandedTrackHook(TrackHook):
         nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
         nw = len(contact)
         ld, put, splat = pk.ld, pk.put, pk.splat
-        accel = self.functions(ti, pk)[1]
+        accel = self.built(ti, pk)[1]
         solve = factor_solve_function(ti, pk, nv, nt, b)
         L = pk.L
 

@@ -128,7 +128,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
     row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
     splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
-    rail, track_accel, track_record, window, shift = hook.functions(ti, pk)
+    rail, track_accel, track_record, window, shift = hook.built(ti, pk)
     wbay = hook.window_bay
     f64 = ti.f64
     integ = shape.integrator
@@ -369,7 +369,7 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
     the track's from its hook (:meth:`TrackHook.implicit_functions`)."""
     ld, put, splat, vsqrt = pk.ld, pk.put, pk.splat, pk.vsqrt
     track_effective, track_respond, track_flex = hook.implicit_functions(ti, pk)
-    track_accel = hook.functions(ti, pk)[1]
+    track_accel = hook.built(ti, pk)[1]
 
     @ti.func
     def vehicle_forces(model: ti.template(), u: ti.template(), ud: ti.template(), p, i):

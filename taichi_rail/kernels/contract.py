@@ -257,6 +257,15 @@ class TrackHook:
     def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:  # pragma: no cover
         raise NotImplementedError
 
+    def built(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+        """:meth:`functions` for the pack helpers ``pk``, built once: the kernel builder and
+        the implicit functions share one set of ``@ti.func`` (each set is compiled on its
+        own)."""
+        cache = self.__dict__.setdefault("_built", {})
+        if id(pk) not in cache:
+            cache[id(pk)] = (pk, self.functions(ti, pk))  # pk kept: its id is not reused
+        return cache[id(pk)][1]
+
 
 @dataclass(frozen=True)
 class KernelShape:

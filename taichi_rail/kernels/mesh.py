@@ -269,7 +269,7 @@ class MeshTrackHook(TrackHook):
                     put(v, r, nv + i, splat(0.0))
                     put(ap, r, nv + i, splat(0.0))
 
-        self._pieces = (forces, load, solve, locate, weight)
+        self.__dict__.setdefault("_pieces", {})[id(pk)] = (forces, load, solve, locate, weight)
         return rail, accel, record, window, shift
 
     def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
@@ -279,8 +279,8 @@ class MeshTrackHook(TrackHook):
         ``S_t^-1`` (``imp.track_response``) and the shape functions where the wheels are."""
         nv, nt, nw = self.n_v, self.n_t, self.n_w
         put, ld, splat = pk.put, pk.ld, pk.splat
-        self.functions(ti, pk)
-        forces, load, solve, locate, weight = self._pieces
+        self.built(ti, pk)  # the pieces below are those of the kernel's own functions
+        forces, load, solve, locate, weight = self._pieces[id(pk)]
 
         @ti.func
         def effective(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
