@@ -78,6 +78,15 @@ def aligned_zeros(shape: tuple[int, ...]) -> np.ndarray:
     return buf[off:off + n].reshape(shape)
 
 
+def line_columns(cols: int, L: int, rest: int = 1) -> int:
+    """``cols`` rounded up so that a pack's ``cols x rest x L`` float64 fill whole cache lines
+    of :data:`ALIGN` bytes (the padding of ``to_packs(..., own_lines=True)``)."""
+    per_line = ALIGN // 8
+    while (cols * rest * L) % per_line:
+        cols += 1
+    return cols
+
+
 def to_packs(a: np.ndarray, L: int, *, own_lines: bool = False) -> np.ndarray:
     """``(R, ...)`` -> ``(ceil(R / L), ..., L)`` float64 C-contiguous aligned copy,
     realisation ``p L + l`` at ``[p, ..., l]``; the last pack is filled with copies of
@@ -94,11 +103,7 @@ def to_packs(a: np.ndarray, L: int, *, own_lines: bool = False) -> np.ndarray:
     if pad:
         a = np.concatenate([a, np.repeat(a[-1:], pad, axis=0)])
     if own_lines and a.ndim > 1:
-        per_line = ALIGN // 8
-        rest = int(np.prod(a.shape[2:]))
-        cols = a.shape[1]
-        while (cols * rest * L) % per_line:
-            cols += 1
+        cols = line_columns(a.shape[1], L, int(np.prod(a.shape[2:])))
         if cols > a.shape[1]:
             widths = [(0, 0)] * a.ndim
             widths[1] = (0, cols - a.shape[1])

@@ -8,7 +8,7 @@ import numpy as np
 from ..implicit import operators
 from ..initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from ..integrators import Integrator, get_integrator
-from ..packs import aligned_zeros, check_pack, from_packs, padded
+from ..packs import aligned_zeros, check_pack, from_packs, line_columns, padded
 from ..records import Records
 from .builder import kernel_for
 from .contract import (
@@ -84,12 +84,11 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
                             speed=model.speed, inv_dx=1.0 / profiles.dx, c_H=model.c_H,
                             record_from=records.record_from, record_to=records.record_to,
                             level=records.level, every=records.every, n_keep=keep)
-    # the integrator's work arrays (stage states, accelerations, ...) of every DOF, as wide
-    # as the packed state
-    width = packed_state.y.shape[1]
+    # the integrator's work arrays (stage states, accelerations, Newton's arrays, ...), each
+    # padded to whole cache lines per pack like the packed state
     work = {name: aligned_zeros((padded(R, L) // L,
-                                 _work_width(integ.work_width(name, model.n, model.n_w),
-                                             model.n, width, L), L))
+                                 line_columns(integ.work_width(name, model.n, model.n_w), L),
+                                 L))
             for name in kernel.work}
     implicit = None
     if integ.implicit:
@@ -105,14 +104,3 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
             arr = getattr(public, name)
             arr[...] = from_packs(getattr(packed, name), R, arr.shape[1:])
     state.step += steps
-
-
-def _work_width(width: int, n: int, state_width: int, L: int) -> int:
-    """The ``L``-vectors per pack of a work array of ``width``: the packed state's (padded
-    to whole cache lines) for one per DOF, else ``width`` padded the same way."""
-    if width == n:
-        return state_width
-    per_line = 8  # float64 per 64-byte line
-    while (width * L) % per_line:
-        width += 1
-    return width
