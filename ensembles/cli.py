@@ -151,7 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="Monte Carlo run of a campaign")
     p.add_argument("campaign", help="campaign TOML file")
     p.add_argument("--out", help="result store (default NAME.zarr)")
-    p.add_argument("--arch", choices=("auto", "cpu", "cuda"), default="auto")
+    p.add_argument("--arch", choices=("auto", "cpu", "cuda", "vulkan"), default="auto")
     p.add_argument("--threads", type=int, help="CPU threads")
     p.add_argument("--size", type=int, help="realisations per case (overrides ensemble.size)")
     p.add_argument("--resume", action="store_true",

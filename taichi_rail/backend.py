@@ -13,7 +13,9 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-ARCHS = ("auto", "cpu", "cuda")
+from . import devices
+
+ARCHS = ("auto", "cpu", "cuda", "vulkan")
 
 
 @dataclass(frozen=True)
@@ -22,14 +24,38 @@ class BackendSettings:
 
     Attributes
     ----------
-    arch: requested architecture ``"auto" | "cpu" | "cuda"``.
+    arch: requested architecture ``"auto" | "cpu" | "cuda" | "vulkan"``.
     threads: CPU thread count asked for (``None``: Taichi's default, all cores).
-    resolved: the architecture Taichi actually runs on (``"x64"``, ``"cuda"``, ...).
+    resolved: the architecture Taichi actually runs on (``"x64"``, ``"arm64"``, ``"cuda"``,
+        ``"vulkan"``).
+    device: the device it runs on, by name (the processor, the CUDA or Vulkan device).
     """
 
     arch: str
     threads: int | None
     resolved: str
+    device: str = ""
+
+    @property
+    def gpu_style(self) -> bool:
+        """Whether the kernels run one realisation per thread (CUDA, Vulkan), not in packs
+        of SIMD lanes (the CPU)."""
+        return self.resolved in GPU_ARCHS
+
+    @property
+    def loop_limit(self) -> int | None:
+        """The loop iterations a kernel invocation may make in all before the driver cuts its
+        loops short, or ``None`` (no such limit): Mesa's llvmpipe, the compiler behind
+        lavapipe, ends every loop of an invocation after 65535 iterations counted over all
+        its loops (``scripts/lavapipe_loop_limit.py`` shows it)."""
+        return LLVMPIPE_LOOP_LIMIT if self.resolved == "vulkan" and self.device.startswith(
+            "llvmpipe") else None
+
+    @property
+    def spirv(self) -> bool:
+        """Whether kernels are compiled to SPIR-V (Vulkan), whose f64 lacks the
+        transcendental functions (:func:`taichi_rail.packs.pack_functions`)."""
+        return self.resolved == "vulkan"
 
 
 _current: BackendSettings | None = None
@@ -44,7 +70,10 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
 
     Parameters
     ----------
-    arch: ``"auto"`` (CUDA if available, else CPU), ``"cpu"`` or ``"cuda"``.
+    arch: ``"auto"`` (CUDA if available, else a hardware Vulkan device with f64, else the
+        CPU: never a software Vulkan device such as lavapipe), ``"cpu"``, ``"cuda"`` or
+        ``"vulkan"`` (Taichi's choice of device, or the one ``TI_VISIBLE_DEVICE`` names;
+        it must have f64).
     threads: number of CPU threads (``cpu_max_num_threads``), ``None`` for Taichi's default.
 
     Returns
@@ -56,7 +85,8 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
     ------
     ValueError: for an unknown ``arch`` or a ``threads`` that is not a positive integer.
     BackendError: if Taichi was already initialised here with different settings (start a
-        new process to change them).
+        new process to change them), or the device asked for is not there (``cuda``
+        without a CUDA device, ``vulkan`` without a Vulkan device with f64).
     """
     global _current
     if arch not in ARCHS:
@@ -75,6 +105,16 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
     return _current
 
 
+GPU_ARCHS = ("cuda", "vulkan")
+"""Taichi architectures on which a thread runs one realisation (lane pack 1)."""
+
+LLVMPIPE_LOOP_LIMIT = 65535
+"""Mesa's ``LP_MAX_TGSI_LOOP_ITERATIONS``: loop iterations per shader invocation on
+lavapipe, shared by all its loops."""
+
+GPU_BLOCK = 32
+"""Threads to a workgroup of the kernel's parallel loop on Vulkan."""
+
 CACHE_TAG = "ticache-2"
 
 CPU_BLOCK = 4
@@ -87,11 +127,14 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     # keep stdout clean for machine-readable output (``run --json``). The banner is switched
     # off by its environment variable (redirecting the import would make Taichi believe it
     # runs in a graphical shell and wrap every kernel call); the init line goes to stderr.
+    family = _family(arch)
+    vulkan = None
+    if family == "vulkan":
+        vulkan = _vulkan_device(arch)
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
 
-    target = {"auto": ti.cuda if _cuda_available() else ti.cpu, "cpu": ti.cpu,
-              "cuda": ti.cuda}[arch]
+    target = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}[family]
     # make_cpu_multithreading_loop=False: Taichi's default CPU loop gives each thread a
     # grain of hundreds of iterations, so below ~1000 realisations one core did all the
     # work; without it the realisations spread over every core (measured: fe-discrete,
@@ -117,6 +160,11 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
         # realisations (taichi_rail.packs) then compile to packed SIMD arithmetic; with the
         # default (scalarised) most of it stays scalar (benchmarks/README.md, "Packs")
         kwargs["real_matrix_scalarize"] = False
+    if target == ti.vulkan:
+        # one realisation per thread, 32 threads to a workgroup: a realisation's loop runs
+        # for the whole launch (the time loop is inside), so Taichi's default of 128 threads
+        # to a group leaves most of a small ensemble's groups empty
+        kwargs["default_gpu_block_dim"] = GPU_BLOCK
     if not os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
         kwargs["offline_cache_file_path"] = str(Path.home() / ".cache" / "taichi-rail"
                                                 / CACHE_TAG)
@@ -125,20 +173,42 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     with contextlib.redirect_stdout(sys.stderr):
         ti.init(**kwargs)
     resolved = str(ti.lang.impl.current_cfg().arch).split(".")[-1]
-    if arch == "cuda" and resolved != "cuda":
-        raise BackendError(f"arch = 'cuda' was asked for but Taichi runs on {resolved!r}: "
-                           "no usable CUDA device")
-    return BackendSettings(arch=arch, threads=threads, resolved=resolved)
+    if family != "cpu" and resolved != family:
+        raise BackendError(f"arch = {arch!r} was asked for but Taichi runs on {resolved!r}: "
+                           f"no usable {family.upper() if family == 'cuda' else 'Vulkan'} "
+                           "device")
+    device = {"cuda": devices.cuda_device_name,
+              "vulkan": lambda: vulkan.name}.get(resolved, devices.cpu_name)()
+    return BackendSettings(arch=arch, threads=threads, resolved=resolved, device=device)
+
+
+def _vulkan_device(arch: str) -> devices.VulkanDevice:
+    """The Vulkan device Taichi will run on for ``arch`` (``"vulkan"``, or ``"auto"`` that
+    chose Vulkan: then the hardware device, named to Taichi by ``TI_VISIBLE_DEVICE`` unless
+    that is set); refused without f64 (every kernel here is f64)."""
+    if arch == "auto" and not os.environ.get("TI_VISIBLE_DEVICE", "").strip():
+        dev = devices.hardware_vulkan_device()
+        os.environ["TI_VISIBLE_DEVICE"] = str(dev.index)
+    else:
+        dev = devices.taichi_vulkan_device()
+    if dev is None:
+        raise BackendError("arch = 'vulkan' was asked for but no Vulkan device was found "
+                           "(install a Vulkan driver: on Debian, mesa-vulkan-drivers gives "
+                           "lavapipe, a software device on the CPU)")
+    if not dev.float64:
+        raise BackendError(f"arch = {arch!r}: the Vulkan device {dev.name!r} has no f64 "
+                           "(shaderFloat64), which the kernels need: use --arch cpu")
+    return dev
 
 
 def pack_size(n_w: int) -> int:
     """Realisations per parallel lane of the ensemble kernel for a vehicle of ``n_w`` wheels
     on the backend in force (initialising it with the defaults if needed):
-    :func:`taichi_rail.packs.cpu_pack` on the CPU, 1 on CUDA (there the lanes are threads; a
-    pack per thread would not coalesce)."""
+    :func:`taichi_rail.packs.cpu_pack` on the CPU, 1 on CUDA and Vulkan (there the lanes are
+    threads; a pack per thread would not coalesce)."""
     from .packs import cpu_pack
 
-    return 1 if ensure().resolved == "cuda" else cpu_pack(n_w)
+    return 1 if ensure().gpu_style else cpu_pack(n_w)
 
 
 def ensure() -> BackendSettings:
@@ -152,12 +222,10 @@ def current() -> BackendSettings | None:
 
 
 def _family(arch: str) -> str:
-    """``"cuda"`` or ``"cpu"``: the device ``arch`` selects on this machine."""
-    return "cuda" if arch == "cuda" or (arch == "auto" and _cuda_available()) else "cpu"
-
-
-def _cuda_available() -> bool:
-    """Whether a CUDA device is visible (checked without initialising Taichi)."""
-    import shutil
-
-    return shutil.which("nvidia-smi") is not None
+    """``"cuda"``, ``"vulkan"`` or ``"cpu"``: the device kind ``arch`` selects on this
+    machine (``"auto"``: CUDA, then a hardware Vulkan device with f64, then the CPU)."""
+    if arch != "auto":
+        return arch
+    if devices.cuda_available():
+        return "cuda"
+    return "vulkan" if devices.hardware_vulkan_device() is not None else "cpu"

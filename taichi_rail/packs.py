@@ -22,6 +22,16 @@ code therefore writes ``a = a - b`` and ``0.0 - a``, and applies :func:`pack_fun
 ``vsqrt`` / ``vcos`` element by element (LLVM re-vectorises them); binary operations,
 ``+=``, comparisons, ``&``, ``ti.max``/``ti.min``, ``ti.floor`` and ``ti.select`` on vectors
 compile.
+
+On Vulkan (SPIR-V) Taichi 1.7.4 has no f64 ``cos``, ``sin``, ``exp``, ``log`` or ``pow``
+(the code generator refuses them: "does not 64bits operation"); ``sqrt``, ``floor``,
+``round``, ``abs``, min/max and the arithmetic compile. ``pack_functions(..., spirv=True)``
+therefore gives a ``vcos`` written in those (:func:`poly_cos`), and the kernel uses no other
+transcendental function (the Hertz law is ``d sqrt(d)``, not ``d ** 1.5``). Nor does the
+kernel combine comparisons with ``&`` or ``|``: Taichi emits them to SPIR-V as
+``OpBitwiseAnd`` on booleans, which the SPIR-V validator rejects (``spirv-val``: "Expected int
+scalar or vector type as Result Type") and a driver may compile to anything; nested
+``ti.select`` say the same on every backend (a select is exact, so the CPU's bits stay).
 """
 
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
@@ -129,7 +139,58 @@ def from_packs(b: np.ndarray, R: int | None = None,
     return np.ascontiguousarray(a)
 
 
-def pack_functions(ti: Any, L: int) -> SimpleNamespace:
+COS_TERMS = 9
+"""Terms of the Taylor series of cos and sin on ``|r| <= pi/4`` in :func:`poly_cos`: the
+first term left out is below ``(pi/4)^18 / 18! = 1.0e-18`` (cos) and
+``(pi/4)^19 / 19! = 4.1e-20`` (sin), far below the rounding of a double near 1."""
+
+PIO2_PARTS = (1.5707963267341256, 6.077100506303966e-11, 2.0222662487959506e-21)
+"""pi/2 as a sum of three doubles for the Cody-Waite reduction of the argument: the first
+two hold 33 significant bits each (pi/2 and then the remainder, rounded), so ``n`` times
+either is exact for ``|n| < 2**20``; the third is the rest, rounded to a double."""
+
+
+def poly_cos(ti: Any) -> Any:
+    """``cos(x)`` of an f64 scalar from arithmetic alone, for backends without an f64
+    ``cos`` (SPIR-V): ``x = n pi/2 + r`` with ``|r| <= pi/4`` (``n`` rounded, ``r`` by
+    :data:`PIO2_PARTS`), then ``+-cos r`` or ``+-sin r`` by ``n mod 4`` from their Taylor
+    series (:data:`COS_TERMS` terms, Horner). Measured against numpy's ``cos``: on Vulkan
+    (lavapipe) at most 1.1e-16 absolute for ``|x| <= 1000``; on the CPU, whose fast-math
+    may regroup the reduction, 3.3e-16 for ``|x| <= 7`` (the wheel flat's ``[0, 2 pi]``)
+    and 9.2e-14 at ``|x|`` near 1000 (``tests/taichi_rail/test_packs.py``)."""
+    import math
+
+    c_cos = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(COS_TERMS))
+    c_sin = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(COS_TERMS))
+    hi, mid, lo = PIO2_PARTS
+    f64 = ti.f64
+    TWO_OVER_PI = 0.6366197723675814
+
+    @ti.func
+    def cos_of(x):
+        n = ti.round(x * TWO_OVER_PI)
+        r = ((x - n * hi) - n * mid) - n * lo
+        r2 = r * r
+        c = ti.cast(c_cos[COS_TERMS - 1], f64)
+        s = ti.cast(c_sin[COS_TERMS - 1], f64)
+        for k in ti.static(range(COS_TERMS - 2, -1, -1)):
+            c = c * r2 + c_cos[k]
+            s = s * r2 + c_sin[k]
+        s = s * r
+        q = n - 4.0 * ti.floor(n * 0.25)  # n mod 4, in 0 ... 3
+        out = c
+        if q == 1.0:
+            out = -s
+        elif q == 2.0:
+            out = -c
+        elif q == 3.0:
+            out = s
+        return out
+
+    return cos_of
+
+
+def pack_functions(ti: Any, L: int, spirv: bool = False) -> SimpleNamespace:
     """The Taichi types and functions the kernel and the track hooks use on packs of ``L``.
 
     ``pack_array(ndim)`` the kernel argument type of a pack-layout array (an ndarray of
@@ -140,7 +201,8 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
     columns: the pack; ``i`` compile-time), ``row_at(M, i)`` the same for a run-time ``i``
     and ``set_row(M, i, x)`` / ``set_row_at`` (run-time ``i``); ``splat(x)`` a scalar on
     every realisation;
-    ``vsqrt``/``vcos`` element-wise.
+    ``vsqrt``/``vcos`` element-wise; ``spirv``: ``vcos`` by :func:`poly_cos` (for
+    Vulkan, which has no f64 ``cos``; the CPU and CUDA keep the library's ``cos``).
     """
     f64 = ti.f64
     lanes = tuple(range(L))
@@ -195,9 +257,11 @@ def pack_functions(ti: Any, L: int) -> SimpleNamespace:
     def vsqrt(x):
         return ti.Vector([ti.sqrt(x[l]) for l in ti.static(lanes)], dt=f64)
 
+    cos_of = poly_cos(ti) if spirv else ti.cos
+
     @ti.func
     def vcos(x):
-        return ti.Vector([ti.cos(x[l]) for l in ti.static(lanes)], dt=f64)
+        return ti.Vector([cos_of(x[l]) for l in ti.static(lanes)], dt=f64)
 
     return SimpleNamespace(L=L, pack_array=pack_array, ld=ld, put=put, add=add, ld4=ld4,
                            put4=put4, row=row, row_at=row_at, set_row=set_row,

@@ -111,7 +111,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
     from .. import backend
 
-    backend.ensure()
+    settings = backend.ensure()
     nw, nt = shape.n_w, hook.n_t
     nv = shape.n_v  # 0 for moving forces
     n = nv + nt
@@ -125,7 +125,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
         pattern_w = tuple(tuple(range(nw)) for _ in range(nv))
     L = shape.pack
-    pk = pack_functions(ti, L)
+    pk = pack_functions(ti, L, spirv=settings.spirv)
     ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
     row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
     splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
@@ -178,7 +178,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                 # defects.new_flat_depth: u = min(s, L - s), f = u^2 / (r + sqrt(r^2 - u^2))
                 u = ti.max(ti.min(sm, fc[j, 0] - sm), 0.0)
                 dip = u * u / (fc[j, 4] + vsqrt(fc[j, 4] * fc[j, 4] - u * u))
-        return ti.select((x >= 0.0) & (sm < fc[j, 0]), dip, 0.0)
+        return ti.select(x >= 0.0, ti.select(sm < fc[j, 0], dip, 0.0), 0.0)
 
     @ti.func
     def contact(model: ti.template(), u: ti.template(), t, p, xoff):
@@ -306,7 +306,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         above = ti.select(dP > level, 1.0, 0.0)
         was = ld4(stats, p, j, ABOVE)
         put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
-             + ti.select((above == 1.0) & (was == 0.0), 1.0, 0.0))
+             + ti.select(above == 1.0, ti.select(was == 0.0, 1.0, 0.0), 0.0))
         put4(stats, p, j, ABOVE, above)
         put4(stats, p, j, RAIL_MAX,
              ti.max(ld4(stats, p, j, RAIL_MAX),
@@ -327,6 +327,24 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         # have one
         return model_pack.implicit if implicit else None
 
+    @ti.func
+    def completed(count, ran):
+        # the steps this launch completed (ran: the time loop's own count). A driver with a
+        # shared loop limit (lavapipe, backend.BackendSettings.loop_limit) ends each loop
+        # past the limit after one more iteration: then the time loop ends early, or a loop
+        # that breaks at its second iteration (a run-time bound, so that no compiler unrolls
+        # it) makes one, and the launch is marked cut short (-1)
+        done = ti.cast(count, f64)
+        if ti.static(settings.loop_limit):
+            laps = 0
+            for _ in range(count + 1):
+                laps = laps + 1
+                if laps == 2:
+                    break
+            if laps != 2 or ran != count:
+                done = -1.0
+        return done
+
     @ti.kernel
     def kernel(state: State, work: Work, model: Model, records: Recording, first: ti.i32,
                count: ti.i32, dt: f64, x0: f64, speed: f64, inv_dx: f64, c_H: f64,
@@ -341,6 +359,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
             P = ti.Matrix.zero(f64, nw, L)
             for j in ti.static(range(nw)):
                 set_row(P, j, ld(state.force, p, j))
+            ran = 0
             for k in range(count):
                 s = first + k
                 t = ti.cast(s, f64) * dt
@@ -363,8 +382,11 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                         for l in ti.static(range(L)):
                             if p * L + l < n_keep:
                                 keep_history(records.history, P, p * L + l, kh_idx, l)
+                if ti.static(settings.loop_limit):
+                    ran = ran + 1
             for j in ti.static(range(nw)):
                 put(state.force, p, j, row(P, j))
+            put(records.steps, p, 0, splat(completed(count, ran)))
 
     return EnsembleKernel(kernel, types, integ.work)
 

@@ -3,6 +3,9 @@ packs, runs the compiled kernel and copies the results back."""
 
 from __future__ import annotations
 
+from dataclasses import fields, replace
+from typing import Any
+
 import numpy as np
 
 from ..implicit import operators
@@ -10,7 +13,7 @@ from ..initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from ..integrators import Integrator, get_integrator
 from ..packs import aligned_zeros, check_pack, from_packs, line_columns, padded
 from ..records import Records
-from .builder import kernel_for
+from .builder import EnsembleKernel, kernel_for
 from .contract import (
     ExcitationData,
     ImplicitData,
@@ -79,8 +82,8 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     # per pack: no false sharing)
     packed_state = StateData(y=state.y, v=state.v, a_prev=state.a_prev,
                              force=state.force).in_packs(L, own_lines=True)
-    packed_records = RecordData(stats=records.stats, track=ts,
-                                history=hist).in_packs(L, own_lines=True)
+    packed_records = RecordData(stats=records.stats, track=ts, history=hist,
+                                steps=np.zeros((R, 1))).in_packs(L, own_lines=True)
     scalars = KernelScalars(first=state.step, count=steps, dt=dt, x0=profiles.x0,
                             speed=model.speed, inv_dx=1.0 / profiles.dx, c_H=model.c_H,
                             record_from=records.record_from, record_to=records.record_to,
@@ -97,8 +100,9 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         implicit = ImplicitData(vehicle=f64(ops.vehicle), ranges=i32(ops.ranges),
                                 track_factor=f64(ops.track_factor),
                                 track_response=f64(ops.track_response))
-    kernel(packed_state, work, vehicle, wheels, track, excitation, packed_records, scalars,
-           implicit)
+    launches = _Launches(kernel, packed_state, work, vehicle, wheels, track, excitation,
+                         packed_records, scalars, implicit)
+    launches.run(steps, R)
     for packed, public, names in ((packed_state, state, ("y", "v", "a_prev", "force")),
                                   (packed_records, records, ("stats", "track"))):
         for name in names:
@@ -108,3 +112,64 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         # random supports on a moving window: the kernel shifted them with the mesh
         state.support[...] = from_packs(track.ballast, R, state.support.shape[1:])
     state.step += steps
+
+
+_SEGMENTS: dict[int, int] = {}
+"""Per compiled kernel (by ``id``), the most steps one launch has run in full on a device
+with a shared loop limit (:attr:`taichi_rail.backend.BackendSettings.loop_limit`)."""
+
+
+class _Launches:
+    """The launches of one :func:`advance`: the whole run in one launch, except on a device
+    whose driver cuts loops short past a shared limit (lavapipe), where a launch that did
+    not complete every step is undone and run again in halves, and the length that worked is
+    kept for the kernel's next runs. Segments do not change a result (the kernel's
+    arithmetic per step is the same whatever the launch), so neither does this."""
+
+    def __init__(self, kernel: EnsembleKernel, state: StateData, work: dict, vehicle: Any,
+                 wheels: Any, track: Any, excitation: Any, records: RecordData,
+                 scalars: KernelScalars, implicit: Any) -> None:
+        from .. import backend
+
+        self.kernel, self.state, self.work, self.records = kernel, state, work, records
+        self.model = (vehicle, wheels, track, excitation)
+        self.scalars, self.implicit = scalars, implicit
+        self.limited = backend.ensure().loop_limit is not None
+
+    def _launch(self, first: int, count: int) -> None:
+        vehicle, wheels, track, excitation = self.model
+        self.kernel(self.state, self.work, vehicle, wheels, track, excitation, self.records,
+                    replace(self.scalars, first=first, count=count), self.implicit)
+
+    def _written(self) -> list[np.ndarray]:
+        # every array a launch writes: state, records, work, a moving window's supports
+        out = [getattr(self.state, f.name) for f in fields(self.state)]
+        out += [getattr(self.records, f.name) for f in fields(self.records)]
+        out += list(self.work.values())
+        track = self.model[2]
+        out += [getattr(track, f.name) for f in fields(track)
+                if f.metadata["kind"] == "pack"]
+        return out
+
+    def run(self, steps: int, R: int) -> None:
+        """Run ``steps`` steps from ``scalars.first``; raise if a launch did not complete
+        them where that cannot be mended (a device without a loop limit, or one step)."""
+        key = id(self.kernel)
+        segment = _SEGMENTS.get(key, steps) if self.limited else steps
+        first, done = self.scalars.first, 0
+        while done < steps:
+            count = min(segment, steps - done)
+            saved = [a.copy() for a in self._written()] if self.limited else None
+            self._launch(first + done, count)
+            completed = from_packs(self.records.steps, R)[:, 0]
+            if np.all(completed == count):
+                done += count
+                continue
+            if saved is None or count == 1:
+                raise RuntimeError(
+                    f"the kernel completed {completed.min():g} of {count} steps on some "
+                    "realisations: the device or its driver ended the launch early")
+            for a, b in zip(self._written(), saved):
+                a[...] = b
+            segment = max(1, count // 2)
+            _SEGMENTS[key] = segment

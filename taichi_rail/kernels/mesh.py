@@ -164,7 +164,7 @@ class MeshTrackHook(TrackHook):
             s = (x + track.geometry[X_OFFSET]) * track.geometry[INV_LENGTH]
             e = ti.cast(ti.floor(s), ti.i32)
             xi = s - ti.cast(e, f64_)
-            on = ti.select((e >= 0) & (e < ne), 1.0, 0.0)
+            on = ti.select(e >= 0, ti.select(e < ne, 1.0, 0.0), 0.0)
             return ti.max(0, ti.min(ne - 1, e)), xi, on
 
         @ti.func
@@ -189,7 +189,7 @@ class MeshTrackHook(TrackHook):
             s = (x + off + track.geometry[X_OFFSET]) * track.geometry[INV_LENGTH]
             ef = ti.floor(s)
             xi = s - ef
-            on = ti.select((ef >= 0.0) & (ef < ne * 1.0), 1.0, 0.0)
+            on = ti.select(ef >= 0.0, ti.select(ef < ne * 1.0, 1.0, 0.0), 0.0)
             ev = ti.Vector.zero(ti.i32, L)
             for l in ti.static(range(L)):
                 ev[l] = ti.max(0, ti.min(ne - 1, ti.cast(ef[l], ti.i32)))

@@ -137,7 +137,7 @@ from taichi_rail import backend
 a = backend.init("cpu", 1)
 assert backend.init("cpu", 1) is a
 assert a.resolved == "x64"
-if not backend._cuda_available():
+if backend._family("auto") == "cpu":
     assert backend.init("auto", 1) is a  # auto selects the CPU here: same settings
 try:
     backend.init("cpu", 2)
