@@ -235,8 +235,9 @@ def result_dataset(result: Mapping[str, Any]) -> xr.Dataset:
                        if numeric else np.array([repr(v) if not isinstance(v, str) else v
                                                  for v in values], dtype=object))
     attrs = {"campaign": str(result.get("campaign", ""))}
-    if "store" in result:
-        attrs["store"] = str(result["store"])
+    for key in ("store", "device"):
+        if key in result:
+            attrs[key] = str(result[key])
     return xr.Dataset(data, coords=coords, attrs=attrs)
 
 

@@ -15,7 +15,9 @@ from taichi_rail.vehicles import (
 
 def catalogue() -> dict:
     """Vehicles (parameters, units, source, static wheel loads), tracks and PSDs (constants,
-    band [rad/m] and variance over the band [m²], per class where classed)."""
+    band [rad/m] and variance over the band [m²], per class where classed), and the compute
+    devices (:func:`taichi_rail.devices.describe`: the CPU, a CUDA device, the Vulkan devices
+    and what ``--arch auto`` picks)."""
     vehicles = {}
     for name, preset in VEHICLE_PRESETS.items():
         model = assemble_train(preset.build())
@@ -50,7 +52,9 @@ def catalogue() -> dict:
                                   for c, e in entries.items()}}
     for name in GERMAN_AV:
         psds[name] = make_psd(name).describe()
-    return {"vehicles": vehicles, "tracks": tracks, "psds": psds}
+    from taichi_rail.devices import describe
+
+    return {"vehicles": vehicles, "tracks": tracks, "psds": psds, "devices": describe()}
 
 
 def format_catalogue(cat: dict) -> str:
@@ -78,4 +82,15 @@ def format_catalogue(cat: dict) -> str:
         else:
             lines.append(f"  {name:12s} band {band}; variance {p['variance']:.4g} m^2")
         lines.append(f"  {'':12s} {p['source']}")
+    dev = cat.get("devices")
+    if dev:
+        lines.append(f"Devices (--arch auto picks {dev['auto']}):")
+        lines.append(f"  cpu          {dev['cpu']}")
+        lines.append(f"  cuda         {dev['cuda'] or 'none'}")
+        for d in dev["vulkan"]:
+            f64 = "f64" if d["float64"] else "no f64"
+            lines.append(f"  vulkan {d['index']:<5} {d['name']} ({d['type']}, Vulkan {d['api']}, "
+                         f"{f64})")
+        if not dev["vulkan"]:
+            lines.append("  vulkan       none")
     return "\n".join(lines)

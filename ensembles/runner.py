@@ -148,11 +148,16 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     # the backend first: a new store's layouts may integrate smooth twins (fe-discrete)
     if scheduler is None:
         settings = backend.init(arch, threads)
+        from taichi_rail.kernels import check_supported
+
+        for pos, case in enumerate(campaign.cases):  # refused before the store is made
+            check_supported(plans[pos].model, case.run.integrator)
         prov = {"arch": f"{arch} ({settings.resolved})", "threads": threads,
-                "scheduler": "local"}
+                "scheduler": "local", "device": settings.device}
     else:
         cluster.connect(scheduler).close()  # an unreachable scheduler: refused before the store
-        prov = {"arch": arch, "threads": threads, "scheduler": scheduler}
+        prov = {"arch": arch, "threads": threads, "scheduler": scheduler,
+                "device": f"on the workers of {scheduler}"}
     if not path.exists():
         layouts = [case_layout(case, size, plan=plans[pos], seed=campaign.seed)
                    for pos, case in enumerate(campaign.cases)]
@@ -196,6 +201,6 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     finally:
         if bars is not None:
             bars.close()
-    return {"campaign": campaign.name, "store": str(path),
+    return {"campaign": campaign.name, "store": str(path), "device": prov.get("device", ""),
             "cases": [case_json(result_from_store(path, pos))
                       for pos in range(len(campaign.cases))]}

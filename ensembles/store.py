@@ -279,6 +279,7 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
         "chunk": int(chunk),
         "arch": str(provenance.get("arch")), "threads": _json_int(provenance.get("threads")),
         "scheduler": str(provenance.get("scheduler") or "local"),
+        "device": str(provenance.get("device") or ""),
         "runs": json.dumps([_run_entry("create", provenance)]),
         "dt": json.dumps([lay.dt for lay in layouts]),
         "integrator": json.dumps([lay.integrator for lay in layouts]),
@@ -329,6 +330,7 @@ def _run_entry(kind: str, provenance: Mapping[str, Any]) -> dict:
     return {"kind": kind, "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "arch": str(provenance.get("arch")), "threads": provenance.get("threads"),
             "scheduler": str(provenance.get("scheduler") or "local"),
+            "device": str(provenance.get("device") or ""),
             "version": taichi_rail.__version__}
 
 

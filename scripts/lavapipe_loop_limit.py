@@ -31,8 +31,8 @@ def count(arch: str, outer: int = 1000, inner: int = 200) -> int:
     def nested(a: ti.i32, b: ti.i32, res: ti.types.ndarray()):
         for _ in range(1):  # the parallel loop: one invocation
             total = 0
-            for i in range(a):
-                for j in range(b):
+            for _i in range(a):
+                for _j in range(b):
                     total = total + 1
             res[0] = total
 

@@ -105,6 +105,9 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
     return _current
 
 
+PACK_VARIABLE = "TAICHI_RAIL_PACK"
+"""Environment variable that fixes the realisations per lane (:func:`pack_size`)."""
+
 GPU_ARCHS = ("cuda", "vulkan")
 """Taichi architectures on which a thread runs one realisation (lane pack 1)."""
 
@@ -205,9 +208,14 @@ def pack_size(n_w: int) -> int:
     """Realisations per parallel lane of the ensemble kernel for a vehicle of ``n_w`` wheels
     on the backend in force (initialising it with the defaults if needed):
     :func:`taichi_rail.packs.cpu_pack` on the CPU, 1 on CUDA and Vulkan (there the lanes are
-    threads; a pack per thread would not coalesce)."""
-    from .packs import cpu_pack
+    threads; a pack per thread would not coalesce). The environment variable
+    ``TAICHI_RAIL_PACK`` (1, 2, 4, 8 or 16) overrides it: the backend-parity tests run the
+    CPU with 1, the layout of CUDA and Vulkan."""
+    from .packs import check_pack, cpu_pack
 
+    forced = os.environ.get(PACK_VARIABLE, "").strip()
+    if forced:
+        return check_pack(int(forced)) if forced.isdigit() else check_pack(forced)
     return 1 if ensure().gpu_style else cpu_pack(n_w)
 
 

@@ -36,7 +36,7 @@ members, to ``@ti.func`` parameters annotated ``ti.template()``.
 """
 
 from .banded import BandedTrackData, BandedTrackHook
-from .builder import _KERNELS, EnsembleKernel, KernelModel, build, kernel_for
+from .builder import _KERNELS, EnsembleKernel, KernelModel, build, check_supported, kernel_for
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
@@ -54,6 +54,7 @@ from .launcher import advance
 from .mesh import MeshTrackData, MeshTrackHook
 
 __all__ = [
+    "check_supported",
     "UNROLL_WHEELS",
     "BandedTrackData",
     "BandedTrackHook",

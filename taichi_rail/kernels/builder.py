@@ -314,13 +314,11 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
     @ti.func
     def keep_history(history: ti.template(), P, r, k, l: ti.template()):
-        # realisation r's contact forces (lane l of P) at history step k
-        if ti.static(unroll):
-            for j in ti.static(range(nw)):
-                history[r, k, j] = P[j, l]
-        else:
-            for j in range(nw):
-                history[r, k, j] = P[j, l]
+        # realisation r's contact forces (lane l of P) at history step k. Unrolled over the
+        # wheels (stores only: cheap to compile for a train): on Vulkan (lavapipe) a
+        # run-time loop over the wheels storing into the history crashed the launch
+        for j in ti.static(range(nw)):
+            history[r, k, j] = P[j, l]
 
     def implicit_of(model_pack):
         # the implicit operators' pack (compile time, in ti.static): only implicit kernels
@@ -386,7 +384,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                     ran = ran + 1
             for j in ti.static(range(nw)):
                 put(state.force, p, j, row(P, j))
-            put(records.steps, p, 0, splat(completed(count, ran)))
+            put(records.track, p, hook.n_ts, splat(completed(count, ran)))
 
     return EnsembleKernel(kernel, types, integ.work)
 
@@ -500,6 +498,7 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
     from .. import backend
 
     integ = get_integrator(integrator)
+    check_supported(model, integ)
     if hook is None:
         hook = MeshTrackHook(model) if model.on_fixed_mesh else BandedTrackHook(model)
     if pack is None:
@@ -522,3 +521,19 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
 def _pattern(nonzero: np.ndarray) -> tuple[tuple[int, ...], ...]:
     """Per row, the columns of ``nonzero`` (bool, 2-D) that are True."""
     return tuple(tuple(int(k) for k in np.flatnonzero(row)) for row in nonzero)
+
+
+def check_supported(model: EnsembleModel, integrator: str | Integrator) -> None:
+    """Refuse, with :class:`~taichi_rail.backend.BackendError`, a kernel the backend in
+    force is known not to run: on Vulkan, an implicit integrator on a fixed mesh (the
+    launch of Newmark's kernel on ``fe-discrete`` and ``bridge`` crashed the process on
+    lavapipe, in Taichi's launch, not always; run it with ``--arch cpu`` or
+    ``run.integrator = "rk4"``, which Vulkan runs)."""
+    from .. import backend
+
+    settings = backend.ensure()
+    if settings.spirv and model.on_fixed_mesh and get_integrator(integrator).implicit:
+        raise backend.BackendError(
+            f"run.integrator = {get_integrator(integrator).name!r} on a fixed-mesh track is "
+            f"not supported on arch = 'vulkan' ({settings.device}): its launch crashed the "
+            "process on lavapipe; use --arch cpu, or run.integrator = \"rk4\"")

@@ -132,15 +132,16 @@ class RecordData(KernelData):
     """What the kernel records (:class:`~taichi_rail.records.Records`): the running
     reductions ``stats`` (R, n_w, N_STATS) and the track's running maxima ``track``
     (R, n_ts) (pack layout; the kernel writes them) and the kept contact forces ``history``
-    (n_keep, n_hist, n_w) [N] (which steps: :class:`KernelScalars`), and ``steps`` (R, 1):
-    the time steps the launch completed for each realisation, ``-1`` where a loop of the
-    kernel was cut short by the driver (lavapipe's shared loop limit: the launcher then runs
-    the steps in shorter launches, docs/architecture.md, "GPU backends")."""
+    (n_keep, n_hist, n_w) [N] (which steps: :class:`KernelScalars`). ``track`` has one
+    column more than the hook's probes (``n_ts + 1``): the time steps the launch completed
+    for each realisation, ``-1`` where a loop of the kernel was cut short by the driver
+    (lavapipe's shared loop limit: the launcher then runs the steps in shorter launches,
+    docs/architecture.md, "GPU backends"). It is a column, not an array of its own: Vulkan
+    allows a kernel 64 argument elements, and Newmark's kernel on a fixed mesh uses 64."""
 
     stats: np.ndarray = kernel_field("pack", 3)
     track: np.ndarray = kernel_field("pack", 2)
     history: np.ndarray = kernel_field("f64", 3)
-    steps: np.ndarray = kernel_field("pack", 2)
 
 
 @dataclass

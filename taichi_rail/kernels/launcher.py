@@ -82,8 +82,9 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     # per pack: no false sharing)
     packed_state = StateData(y=state.y, v=state.v, a_prev=state.a_prev,
                              force=state.force).in_packs(L, own_lines=True)
-    packed_records = RecordData(stats=records.stats, track=ts, history=hist,
-                                steps=np.zeros((R, 1))).in_packs(L, own_lines=True)
+    # the track's probe maxima and, in one more column, the steps each launch completed
+    packed_records = RecordData(stats=records.stats, track=np.hstack([ts, np.zeros((R, 1))]),
+                                history=hist).in_packs(L, own_lines=True)
     scalars = KernelScalars(first=state.step, count=steps, dt=dt, x0=profiles.x0,
                             speed=model.speed, inv_dx=1.0 / profiles.dx, c_H=model.c_H,
                             record_from=records.record_from, record_to=records.record_to,
@@ -102,7 +103,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
                                 track_response=f64(ops.track_response))
     launches = _Launches(kernel, packed_state, work, vehicle, wheels, track, excitation,
                          packed_records, scalars, implicit)
-    launches.run(steps, R)
+    launches.run(steps, R, hook.n_ts)
     for packed, public, names in ((packed_state, state, ("y", "v", "a_prev", "force")),
                                   (packed_records, records, ("stats", "track"))):
         for name in names:
@@ -151,7 +152,7 @@ class _Launches:
                 if f.metadata["kind"] == "pack"]
         return out
 
-    def run(self, steps: int, R: int) -> None:
+    def run(self, steps: int, R: int, n_ts: int) -> None:
         """Run ``steps`` steps from ``scalars.first``; raise if a launch did not complete
         them where that cannot be mended (a device without a loop limit, or one step)."""
         key = id(self.kernel)
@@ -161,7 +162,7 @@ class _Launches:
             count = min(segment, steps - done)
             saved = [a.copy() for a in self._written()] if self.limited else None
             self._launch(first + done, count)
-            completed = from_packs(self.records.steps, R)[:, 0]
+            completed = from_packs(self.records.track, R)[:, n_ts]
             if np.all(completed == count):
                 done += count
                 continue
@@ -169,7 +170,7 @@ class _Launches:
                 raise RuntimeError(
                     f"the kernel completed {completed.min():g} of {count} steps on some "
                     "realisations: the device or its driver ended the launch early")
-            for a, b in zip(self._written(), saved):
+            for a, b in zip(self._written(), saved, strict=True):
                 a[...] = b
             segment = max(1, count // 2)
             _SEGMENTS[key] = segment

@@ -12,13 +12,14 @@ from ..initial_state import to_band
 from .banded import factor_solve_function
 from .contract import KernelData, TrackHook, f64, i32, kernel_field
 
-X_OFFSET, INV_LENGTH, WINDOW_BAY = range(3)
-"""Entries of :attr:`MeshTrackData.geometry`: ``x_lead0 - x_start`` [m], one over the
-element length [1/m], the bay of a moving window [m] (1 without one)."""
-
-K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(4)
-"""Entries of :attr:`MeshTrackData.supports`: pad and ballast stiffness and damping
+X_OFFSET, INV_LENGTH, WINDOW_BAY, K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(7)
+"""Entries of :attr:`MeshTrackData.constants`: where the wheels are on the mesh
+(``x_lead0 - x_start`` [m], one over the element length [1/m], the bay of a moving window
+[m], 1 without one), then the support elements' pad and ballast stiffness and damping
 [N/m, N s/m, N/m, N s/m]."""
+
+REST, OWN_WEIGHT = range(2)
+"""Columns of :attr:`MeshTrackData.dof_values`."""
 
 
 @dataclass
@@ -29,14 +30,12 @@ class MeshTrackData(KernelData):
     ----------
     K, C: the banded stiffness [N/m] and damping [N s/m] (n_t, 2 p + 1).
     cholesky: the banded Cholesky storage of the mass, :meth:`FixedMesh.cholesky_band`.
-    rest: the rest state of a track DOF (n_t,) [m, rad] (the far bay of a moving window).
-    gravity: the own-weight loads (n_t,) [N].
+    dof_values: per track DOF its rest state [m, rad] (the far bay of a moving window) and
+        its own-weight load [N], columns :data:`REST` and :data:`OWN_WEIGHT` (n_t, 2).
     shape: element shape functions ``N_k(xi) = sum_q shape[k, q] xi^q`` (4, 4) [-, m].
-    moment_a, moment_b: the sagging moment ``M(xi) = sum_k (a_k + b_k xi) u_k`` (4,) each.
-    geometry: where the wheels are on the mesh (3,), entries :data:`X_OFFSET`,
-        :data:`INV_LENGTH`, :data:`WINDOW_BAY`.
-    supports: the support elements' constants (4,), entries :data:`K_PAD` ...
-        :data:`C_BALLAST`.
+    moment: the sagging moment ``M(xi) = sum_k (a_k + b_k xi) u_k``, ``(a_k, b_k)`` per row
+        (4, 2).
+    constants: the mesh's scalars (7,), entries :data:`X_OFFSET` ... :data:`C_BALLAST`.
     recorded: the supports ``recorded[0] <= s < recorded[1]`` whose forces are recorded.
     element_dofs: the element DOFs (n_e, 4), -1 where constrained.
     support_dofs: per support, its rail and sleeper DOFs (n_s, 2).
@@ -46,19 +45,19 @@ class MeshTrackData(KernelData):
         sleeper); with random supports the whole support array of
         :class:`~taichi_rail.fixed_mesh.SupportLayout` (ballast factors, then pad factors).
 
-    The arrays of supports and probes have one unused row where there are none.
+    The arrays of supports and probes have one unused row where there are none. Small
+    arrays are grouped (``dof_values``, ``moment``, ``constants``): Vulkan allows a kernel
+    64 argument elements, and the lavapipe launch of Newmark's kernel on this mesh crashed
+    with 62 (writes to the last arrays failed); grouped, it has 59.
     """
 
     K: np.ndarray = kernel_field("f64", 2)
     C: np.ndarray = kernel_field("f64", 2)
     cholesky: np.ndarray = kernel_field("f64", 2)
-    rest: np.ndarray = kernel_field("f64", 1)
-    gravity: np.ndarray = kernel_field("f64", 1)
+    dof_values: np.ndarray = kernel_field("f64", 2)
     shape: np.ndarray = kernel_field("f64", 2)
-    moment_a: np.ndarray = kernel_field("f64", 1)
-    moment_b: np.ndarray = kernel_field("f64", 1)
-    geometry: np.ndarray = kernel_field("f64", 1)
-    supports: np.ndarray = kernel_field("f64", 1)
+    moment: np.ndarray = kernel_field("f64", 2)
+    constants: np.ndarray = kernel_field("f64", 1)
     recorded: np.ndarray = kernel_field("i32", 1)
     element_dofs: np.ndarray = kernel_field("i32", 2)
     support_dofs: np.ndarray = kernel_field("i32", 2)
@@ -136,12 +135,12 @@ class MeshTrackHook(TrackHook):
             ballast = f64(support)
         return MeshTrackData(
             K=f64(to_band(m.K, self.band)), C=f64(to_band(m.C, self.band)),
-            cholesky=f64(m.cholesky_band()), rest=f64(m.rest_state), gravity=f64(m.gravity),
-            shape=f64(m.shape_coeffs), moment_a=f64(m.moment_coeffs[:, 0]),
-            moment_b=f64(m.moment_coeffs[:, 1]),
-            geometry=f64([model.x_lead0 - m.x_start, 1.0 / m.element_length,
-                          m.window_bay if m.window_bay > 0 else 1.0]),
-            supports=f64([kp, cp, kb, cb]), recorded=i32(m.record_sleepers),
+            cholesky=f64(m.cholesky_band()),
+            dof_values=f64(np.column_stack([m.rest_state, m.gravity])),
+            shape=f64(m.shape_coeffs), moment=f64(m.moment_coeffs),
+            constants=f64([model.x_lead0 - m.x_start, 1.0 / m.element_length,
+                           m.window_bay if m.window_bay > 0 else 1.0, kp, cp, kb, cb]),
+            recorded=i32(m.record_sleepers),
             element_dofs=i32(m.element_dofs), support_dofs=support_dofs,
             probe_dofs=probe_dofs, probe_weights=probe_weights, ballast=ballast)
 
@@ -161,7 +160,7 @@ class MeshTrackHook(TrackHook):
             # mesh, branch-free: every wheel's code is unrolled in several places, and
             # selects instead of branches keep the kernel's compile time down. The wheel
             # positions are shared by a pack, so this is scalar code.
-            s = (x + track.geometry[X_OFFSET]) * track.geometry[INV_LENGTH]
+            s = (x + track.constants[X_OFFSET]) * track.constants[INV_LENGTH]
             e = ti.cast(ti.floor(s), ti.i32)
             xi = s - ti.cast(e, f64_)
             on = ti.select(e >= 0, ti.select(e < ne, 1.0, 0.0), 0.0)
@@ -186,7 +185,7 @@ class MeshTrackHook(TrackHook):
             # for every lane, so a realisation's bits do not depend on its lane); only the
             # element indices and the loads are per lane
             off = ld(track.ballast, r, ocol)
-            s = (x + off + track.geometry[X_OFFSET]) * track.geometry[INV_LENGTH]
+            s = (x + off + track.constants[X_OFFSET]) * track.constants[INV_LENGTH]
             ef = ti.floor(s)
             xi = s - ef
             on = ti.select(ef >= 0.0, ti.select(ef < ne * 1.0, 1.0, 0.0), 0.0)
@@ -245,11 +244,11 @@ class MeshTrackHook(TrackHook):
             uz = ld(u, r, zd)
             vz = ld(ud, r, zd)
             dp = ld(u, r, rd) - uz
-            fp = track.supports[K_PAD] * dp + track.supports[C_PAD] * (ld(ud, r, rd) - vz)
+            fp = track.constants[K_PAD] * dp + track.constants[C_PAD] * (ld(ud, r, rd) - vz)
             if ti.static(pads):  # the same operations as supports.support_element_forces
                 fp = ld(track.ballast, r, seq + s) * fp
             factor = ld(track.ballast, r, s)
-            fb = factor * (track.supports[K_BALLAST] * uz + track.supports[C_BALLAST] * vz)
+            fb = factor * (track.constants[K_BALLAST] * uz + track.constants[C_BALLAST] * vz)
             if ti.static(lift):
                 # no tension in the ballast; a hung sleeper (factor 0) hangs from its pad,
                 # which then carries tension (selects: the realisations of a pack differ)
@@ -264,7 +263,7 @@ class MeshTrackHook(TrackHook):
                    out: ti.template()):
             # every force on the track DOFs but the contact loads: own weight, K, C, supports
             for i in range(nt):
-                acc = splat(track.gravity[i])
+                acc = splat(track.dof_values[i, OWN_WEIGHT])
                 for q in ti.static(range(2 * p + 1)):
                     k = ti.max(0, ti.min(nt - 1, i - p + q)) + nv
                     acc = acc - track.K[i, q] * ld(u, r, k)
@@ -321,14 +320,14 @@ class MeshTrackHook(TrackHook):
                     ev, xi, on = lanes_locate(xs[j], r, track)
                     for k in ti.static(range(4)):
                         dv, mask = lanes_dofs(k, ev, on, track)
-                        mom += ((track.moment_a[k] + xi * track.moment_b[k]) * mask
+                        mom += ((track.moment[k, 0] + xi * track.moment[k, 1]) * mask
                                 * gather(u, r, nv, dv))
                 else:
                     e, xi, on = locate(xs[j], track)
                     mom = splat(0.0)
                     for k in ti.static(range(4)):
                         d = track.element_dofs[e, k]
-                        mk = (track.moment_a[k] + xi * track.moment_b[k]) * ti.select(
+                        mk = (track.moment[k, 0] + xi * track.moment[k, 1]) * ti.select(
                             d >= 0, on, 0.0)
                         mom += mk * ld(u, r, nv + ti.max(d, 0))
                 moment_max = ti.max(moment_max, mom)
@@ -345,7 +344,7 @@ class MeshTrackHook(TrackHook):
         def window(s, dt, c, track: ti.template()):
             k = 0
             if ti.static(windowed):
-                k = ti.cast(ti.floor(ti.cast(s, f64_) * (c * dt / track.geometry[WINDOW_BAY])
+                k = ti.cast(ti.floor(ti.cast(s, f64_) * (c * dt / track.constants[WINDOW_BAY])
                                      + 1e-9), ti.i32)
             return k
 
@@ -358,7 +357,7 @@ class MeshTrackHook(TrackHook):
                     put(v, r, nv + i, ld(v, r, nv + i + wd_dofs))
                     put(ap, r, nv + i, ld(ap, r, nv + i + wd_dofs))
                 for i in range(nt - wd_dofs, nt):
-                    put(y, r, nv + i, splat(track.rest[i]))
+                    put(y, r, nv + i, splat(track.dof_values[i, REST]))
                     put(v, r, nv + i, splat(0.0))
                     put(ap, r, nv + i, splat(0.0))
                 if ti.static(mutable):  # SupportLayout.shift: each block one sleeper on

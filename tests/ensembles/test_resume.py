@@ -76,10 +76,10 @@ def stored(path: Path) -> dict[str, np.ndarray]:
 
 
 def attrs_of(path: Path) -> dict:
-    """Attributes but those of the run that created the store (log, arch, threads, and the
+    """Attributes but those of the run that created the store (log, arch, threads, device, and the
     folder the campaign was read from, which only locates measured-profile files)."""
     attrs = dict(store.open_store(path).attrs)
-    for key in ("runs", "arch", "threads", "scheduler", "campaign_dir"):
+    for key in ("runs", "arch", "threads", "scheduler", "device", "campaign_dir"):
         attrs.pop(key)
     return attrs
 

@@ -1,0 +1,146 @@
+"""Backend parity: the same small campaigns on two backends, compared per realisation.
+
+Each backend runs in a process of its own (Taichi is initialised once per process):
+
+    python -m benchmarks.parity run --arch vulkan --out vk.npz [CASE ...]
+    python -m benchmarks.parity run --arch cpu --pack 1 --out cpu1.npz [CASE ...]
+    python -m benchmarks.parity compare cpu.npz vk.npz
+
+``run`` integrates the cases of :data:`CASES` (small campaigns of the shipped ones: two
+realisations, one case of each sweep, a short distance) into result stores and saves every
+per-realisation variable of every store in one ``.npz`` (``CASE/VARIABLE``) with the wall
+time per case; ``compare`` prints the largest relative difference per case and variable.
+``tests/test_backend_parity.py`` runs them on every backend this machine has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+CAMPAIGNS = Path(__file__).resolve().parent.parent / "ensembles" / "campaigns"
+
+CASES: dict[str, tuple[str, dict]] = {
+    # name: (shipped campaign, overrides as {"table.key": value})
+    "wagon-masses-rk4": ("quickstart.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
+    "loco-rigid-zhai": ("quickstart.toml", {"vehicle.preset": "loco-2dof",
+                                            "track.model": "rigid", "run.integrator": "zhai",
+                                            "run.distance": 120.0, "run.warmup": 40.0}),
+    "coach-masses-newmark": ("quickstart.toml", {"vehicle.preset": "coach-2dof",
+                                                 "run.integrator": "newmark",
+                                                 "run.distance": 120.0, "run.warmup": 40.0}),
+    "bogie-beam-newmark": ("ch5_hertz_linearisation.toml", {"run.distance": 40.0,
+                                                            "run.warmup": 20.0}),
+    "flat-fe-rk4": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.warmup": 1.0,
+                                            "run.distance": 3.0}),
+}
+"""The parity cases. Not among them: Newmark on the fixed meshes (``fe-discrete``,
+``bridge``), which Vulkan refuses (:func:`taichi_rail.kernels.check_supported`)."""
+
+SCALE_FLOOR = 1e-9
+"""Relative tolerance floor of the comparison (the issue's lowest allowed)."""
+
+
+def reduced(name: str) -> dict:
+    """The campaign of parity case ``name`` as a dict: two realisations in one chunk, the
+    first value of every sweep key, the overrides."""
+    file, overrides = CASES[name]
+    with open(CAMPAIGNS / file, "rb") as f:
+        d = tomllib.load(f)
+    sweeps = d.pop("sweep", None)
+    if sweeps is not None:
+        first = sweeps[0] if isinstance(sweeps, list) else sweeps
+        for key, values in first.items():
+            overrides = {key: values[0], **overrides}
+    d["ensemble"] = {"size": 2, "chunk": 2}
+    d.setdefault("campaign", {})["name"] = f"parity-{name}"
+    for key, value in overrides.items():
+        table, field = key.split(".", 1)
+        d.setdefault(table, {})[field] = value
+    return d
+
+
+def run(arch: str, names: list[str], out: Path) -> dict[str, float]:
+    """Run the parity cases on ``arch`` into stores in a temporary folder; save their
+    per-realisation variables to ``out``; return the wall time [s] per case."""
+    import ensembles as tr
+
+    arrays: dict[str, np.ndarray] = {}
+    walls: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            t0 = time.perf_counter()
+            res = tr.run(tr.load_campaign(reduced(name)), out=Path(tmp) / f"{name}.zarr",
+                         arch=arch)
+            walls[name] = time.perf_counter() - t0
+            ds = tr.open_store(res.attrs["store"])
+            for var in ds.data_vars:
+                values = np.asarray(ds[var].values)
+                if values.dtype.kind in "fiub":
+                    arrays[f"{name}/{var}"] = values.astype(np.float64)
+    arrays["__walls__"] = np.array(json.dumps(walls))
+    np.savez(out, **arrays)
+    return walls
+
+
+def load(path: Path) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """The arrays and wall times saved by :func:`run`."""
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files if k != "__walls__"}
+        walls = json.loads(str(z["__walls__"]))
+    return arrays, walls
+
+
+def differences(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> dict[str, float]:
+    """Per ``CASE/VARIABLE`` the largest ``|a - b|`` over the largest ``|a|`` of that
+    variable (0 where both are all zero; inf where NaNs differ or shapes do)."""
+    out = {}
+    for key in sorted(a):
+        x, y = a[key], b.get(key)
+        if y is None or x.shape != y.shape or not np.array_equal(np.isnan(x), np.isnan(y)):
+            out[key] = float("inf")
+            continue
+        x, y = np.nan_to_num(x), np.nan_to_num(y)
+        scale = float(np.max(np.abs(x))) if x.size else 0.0
+        out[key] = 0.0 if scale == 0.0 else float(np.max(np.abs(x - y)) / scale)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.parity", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = p.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="run the parity cases on one backend")
+    r.add_argument("--arch", default="cpu")
+    r.add_argument("--pack", type=int, help="realisations per lane (TAICHI_RAIL_PACK)")
+    r.add_argument("--out", required=True, type=Path)
+    r.add_argument("cases", nargs="*", help=f"default: all of {list(CASES)}")
+    c = sub.add_parser("compare", help="largest relative difference per case and variable")
+    c.add_argument("a", type=Path)
+    c.add_argument("b", type=Path)
+    args = p.parse_args(argv)
+    if args.cmd == "run":
+        if args.pack is not None:
+            os.environ["TAICHI_RAIL_PACK"] = str(args.pack)
+        walls = run(args.arch, args.cases or list(CASES), args.out)
+        print(json.dumps(walls))
+        return 0
+    a, wa = load(args.a)
+    b, wb = load(args.b)
+    for key, d in differences(a, b).items():
+        print(f"{d:10.3g}  {key}")
+    print("wall [s]:", json.dumps({k: [round(wa[k], 2), round(wb.get(k, float("nan")), 2)]
+                                   for k in wa}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
