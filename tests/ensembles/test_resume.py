@@ -93,9 +93,11 @@ def assert_same_store(a: Path, b: Path) -> None:
 
 
 def comparable(result: dict) -> dict:
-    """A run's JSON without wall times and store path (strict JSON as the CLI prints it)."""
+    """A run's JSON without wall times, store path and device (strict JSON as the CLI prints
+    it)."""
     data = json.loads(cli._dump(result))
     data.pop("store")
+    data.pop("device")
     for case in data["cases"]:
         case.pop("timing")
     return data

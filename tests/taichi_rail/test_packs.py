@@ -164,3 +164,30 @@ def test_a_realisation_does_not_depend_on_its_lane_fe_lift_off_hung_sleepers():
     assert np.all(np.diff(base[4][:, 2]) != 0.0)  # the hung sleepers changed the rail moment
     for a, b in zip(moved, base, strict=True):
         np.testing.assert_array_equal(a, b[perm])
+
+
+def test_polynomial_cos_of_the_spirv_kernels():
+    """``vcos`` of Vulkan kernels (``pack_functions(..., spirv=True)``: SPIR-V has no f64
+    cos) against numpy's cos on the CPU, over ``|x| <= 7`` (the wheel flat's argument is in
+    ``[0, 2 pi]``): within 5e-16 absolute (measured 3.3e-16: a few roundings of the Horner
+    sums; the CPU's fast-math may regroup the Cody-Waite reduction, which on Vulkan keeps
+    1.1e-16 up to ``|x| = 1000``). The CPU and CUDA keep the library's cos."""
+    import taichi as ti
+
+    x = np.linspace(-7.0, 7.0, 20001)
+    L = 4
+    pk = packs.pack_functions(ti, L, spirv=True)
+    src = packs.aligned_zeros((x.size // L + 1, 1, L))
+    src.reshape(-1)[:x.size] = x
+    out = packs.aligned_zeros(src.shape)
+
+    @ti.kernel
+    def k(a: pk.pack_array(2), o: pk.pack_array(2)):
+        for p in range(a.shape[0]):
+            pk.put(o, p, 0, pk.vcos(pk.ld(a, p, 0)))
+
+    k(src, out)
+    got = out.reshape(-1)[:x.size]
+    assert np.max(np.abs(got - np.cos(x))) <= 5e-16
+    # the quadrant selection: exact at the multiples of pi/2 up to the reduction's rounding
+    assert abs(got[np.argmin(np.abs(x - np.pi))] + 1.0) < 1e-7

@@ -1,0 +1,127 @@
+"""Backend parity: small campaigns on every backend this machine has, per realisation
+against the CPU (``benchmarks/parity.py``), each backend in a fresh process.
+
+Backends: the CPU with lane pack 1 (the layout of CUDA and Vulkan) always; Vulkan where a
+Vulkan device with f64 exists (lavapipe in CI: ``.ci/run`` installs ``mesa-vulkan-drivers``);
+CUDA where ``nvidia-smi`` is found. Without a device those tests skip, saying why.
+
+Tolerance: every per-realisation variable (maxima, minima, sigma, means, loss of contact,
+up-crossings, track outputs, unstable flags) within ``1e-9`` of the largest magnitude of
+that variable. The backends differ in operation order and FMA contraction, about one
+rounding (1e-16) per operation, carried through 10^3 to 10^4 steps of a damped system:
+measured at most 3.9e-11 (lavapipe against the CPU, bogie-ch5 on beam-fd with Newmark),
+1e-9 is the lowest tolerance allowed here and leaves a margin of 25. None of these cases
+loses contact (where a bouncing wheel amplifies round-off, backends agree only
+statistically: such a case would be compared within its CI instead).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from benchmarks.parity import CASES, SCALE_FLOOR, differences, load
+from taichi_rail import devices
+
+ROOT = Path(__file__).resolve().parents[2]
+FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark", "bogie-beam-newmark"]
+"""The cases of the default test run (the fixed-mesh case runs in the slow suite: about a
+minute on lavapipe)."""
+
+
+def _vulkan_reason() -> str | None:
+    devs = devices.vulkan_devices()
+    if not devs:
+        return "no Vulkan device (on Debian: apt-get install mesa-vulkan-drivers)"
+    if devices.taichi_vulkan_device(devs) is None or not devices.taichi_vulkan_device(
+            devs).float64:
+        return "the Vulkan device has no f64"
+    return None
+
+
+BACKENDS = {
+    "cpu-pack1": (["--arch", "cpu", "--pack", "1"], None),
+    "vulkan": (["--arch", "vulkan"], _vulkan_reason()),
+    "cuda": (["--arch", "cuda"], None if devices.cuda_available() else "no CUDA device"),
+}
+
+
+def _run(tmp: Path, name: str, args: list[str], cases: list[str]) -> Path:
+    out = tmp / f"{name}.npz"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.setdefault("XDG_RUNTIME_DIR", str(tmp))
+    env.pop("TAICHI_RAIL_PACK", None)
+    done = subprocess.run([sys.executable, "-m", "benchmarks.parity", "run", *args,
+                           "--out", str(out), *cases], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=1500)
+    assert done.returncode == 0, done.stderr[-3000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def cpu_reference(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("parity")
+    return tmp, _run(tmp, "cpu", ["--arch", "cpu"], FAST)
+
+
+def _compare(reference: Path, other: Path, cases: list[str]) -> None:
+    a, _ = load(reference)
+    b, _ = load(other)
+    assert {k.split("/")[0] for k in a} == set(cases)
+    worst = differences(a, b)
+    bad = {k: d for k, d in worst.items() if not d <= SCALE_FLOOR}
+    assert not bad, bad
+    # the comparison is not empty: the forces moved and were compared
+    assert any(k.endswith("/std") for k in worst)
+
+
+@pytest.mark.parametrize("backend", list(BACKENDS))
+def test_backend_matches_the_cpu_per_realisation(backend, cpu_reference):
+    args, skip = BACKENDS[backend]
+    if skip:
+        pytest.skip(skip)
+    tmp, ref = cpu_reference
+    _compare(ref, _run(tmp, backend, args, FAST), FAST)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("backend", list(BACKENDS))
+def test_fixed_mesh_case_matches_the_cpu(backend, tmp_path):
+    args, skip = BACKENDS[backend]
+    if skip:
+        pytest.skip(skip)
+    cases = ["flat-fe-rk4"]
+    _compare(_run(tmp_path, "cpu", ["--arch", "cpu"], cases),
+             _run(tmp_path, backend, args, cases), cases)
+
+
+def test_every_parity_case_is_a_campaign():
+    """The cases are shipped campaigns, reduced: two realisations, one case."""
+    from benchmarks.parity import reduced
+    from ensembles.spec import load_campaign
+
+    for name in CASES:
+        campaign = load_campaign(reduced(name))
+        assert len(campaign.cases) == 1 and campaign.cases[0].size == 2
+
+
+def test_vulkan_refuses_newmark_on_a_fixed_mesh(tmp_path):
+    """Newmark's kernel on a fixed mesh is refused on Vulkan (its launch crashed lavapipe):
+    one line and exit code 2, before a store is made."""
+    reason = _vulkan_reason()
+    if reason:
+        pytest.skip(reason)
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    env.setdefault("XDG_RUNTIME_DIR", str(tmp_path))
+    store = tmp_path / "flat.zarr"
+    done = subprocess.run([sys.executable, "-m", "ensembles.cli", "run",
+                           str(ROOT / "ensembles/campaigns/ch6_wheel_flat.toml"), "--size", "2",
+                           "--arch", "vulkan", "--out", str(store)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 2, done.stderr[-2000:]
+    assert "not supported on arch = 'vulkan'" in done.stderr
+    assert not store.exists()
