@@ -21,10 +21,10 @@ import os
 import sys
 import tempfile
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
+import tomllib
 
 CAMPAIGNS = Path(__file__).resolve().parent.parent / "ensembles" / "campaigns"
 

@@ -28,9 +28,10 @@ from benchmarks.parity import CASES, SCALE_FLOOR, differences, load
 from taichi_rail import devices
 
 ROOT = Path(__file__).resolve().parents[2]
-FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark", "bogie-beam-newmark"]
-"""The cases of the default test run (the fixed-mesh case runs in the slow suite: about a
-minute on lavapipe)."""
+FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark"]
+"""The cases of the default test run; the beam and the fixed mesh run in the slow suite
+(about a minute each on lavapipe)."""
+SLOW = ["bogie-beam-newmark", "flat-fe-rk4"]
 
 
 def _vulkan_reason() -> str | None:
@@ -90,23 +91,24 @@ def test_backend_matches_the_cpu_per_realisation(backend, cpu_reference):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("backend", list(BACKENDS))
-def test_fixed_mesh_case_matches_the_cpu(backend, tmp_path):
+def test_beam_and_fixed_mesh_cases_match_the_cpu(backend, tmp_path):
     args, skip = BACKENDS[backend]
     if skip:
         pytest.skip(skip)
-    cases = ["flat-fe-rk4"]
+    cases = SLOW
     _compare(_run(tmp_path, "cpu", ["--arch", "cpu"], cases),
              _run(tmp_path, backend, args, cases), cases)
 
 
 def test_every_parity_case_is_a_campaign():
     """The cases are shipped campaigns, reduced: two realisations, one case."""
+    import ensembles as tr
     from benchmarks.parity import reduced
-    from ensembles.spec import load_campaign
 
+    assert set(FAST) | set(SLOW) == set(CASES)
     for name in CASES:
-        campaign = load_campaign(reduced(name))
-        assert len(campaign.cases) == 1 and campaign.cases[0].size == 2
+        d = reduced(name)
+        assert len(tr.load_campaign(d).cases) == 1 and d["ensemble"]["size"] == 2
 
 
 def test_vulkan_refuses_newmark_on_a_fixed_mesh(tmp_path):
