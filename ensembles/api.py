@@ -115,7 +115,8 @@ def run_result(campaign: CampaignLike, out: str | os.PathLike | None = None,
         folder (notebooks: no name clashes between runs; the path is in the result's
         ``store``). Use a path of your own to keep it, or to ``resume`` it.
     size: realisations per case, overriding ``ensemble.size``.
-    arch: ``"auto"``, ``"cpu"`` or ``"cuda"``; threads: CPU threads (``None``: all cores).
+    arch: ``"auto"``, ``"cpu"``, ``"cuda"`` or ``"vulkan"`` (:func:`taichi_rail.backend.init`);
+        threads: CPU threads (``None``: all cores).
     resume: continue an existing store of the same campaign (finished chunks are kept).
     scheduler: a ``dask.distributed`` scheduler address to run the chunks on (docs/cluster.md).
     allow_large: run beyond the resource budget that is otherwise refused with an estimate.
