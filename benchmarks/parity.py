@@ -39,11 +39,14 @@ CASES: dict[str, tuple[str, dict]] = {
                                                  "run.distance": 120.0, "run.warmup": 40.0}),
     "bogie-beam-newmark": ("ch5_hertz_linearisation.toml", {"run.distance": 40.0,
                                                             "run.warmup": 20.0}),
+    # Vulkan refuses force histories on a fixed mesh (kernels.check_supported)
     "flat-fe-rk4": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.warmup": 1.0,
-                                            "run.distance": 3.0}),
+                                            "run.distance": 3.0, "record.histories": 0}),
+    "flat-fe-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 1.0, "run.distance": 2.0,
+                                                "record.histories": 0}),
+    "bridge-newmark": ("ch7_track_on_bridge.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
 }
-"""The parity cases. Not among them: Newmark on the fixed meshes (``fe-discrete``,
-``bridge``), which Vulkan refuses (:func:`taichi_rail.kernels.check_supported`)."""
+"""The parity cases."""
 
 SCALE_FLOOR = 1e-9
 """Relative tolerance floor of the comparison (the issue's lowest allowed)."""
@@ -121,6 +124,8 @@ def main(argv: list[str] | None = None) -> int:
     r = sub.add_parser("run", help="run the parity cases on one backend")
     r.add_argument("--arch", default="cpu")
     r.add_argument("--pack", type=int, help="realisations per lane (TAICHI_RAIL_PACK)")
+    r.add_argument("--pool", action="store_true",
+                   help="the model's constant arrays in pools, as on Vulkan (TAICHI_RAIL_POOL)")
     r.add_argument("--out", required=True, type=Path)
     r.add_argument("cases", nargs="*", help=f"default: all of {list(CASES)}")
     c = sub.add_parser("compare", help="largest relative difference per case and variable")
@@ -130,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.cmd == "run":
         if args.pack is not None:
             os.environ["TAICHI_RAIL_PACK"] = str(args.pack)
+        if args.pool:
+            os.environ["TAICHI_RAIL_POOL"] = "1"
         walls = run(args.arch, args.cases or list(CASES), args.out)
         print(json.dumps(walls))
         return 0

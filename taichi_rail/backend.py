@@ -29,12 +29,15 @@ class BackendSettings:
     resolved: the architecture Taichi actually runs on (``"x64"``, ``"arm64"``, ``"cuda"``,
         ``"vulkan"``).
     device: the device it runs on, by name (the processor, the CUDA or Vulkan device).
+    storage_buffers: the storage buffers a kernel may bind on a Vulkan device
+        (``maxPerStageDescriptorStorageBuffers``; ``None``: no such bound, or not known).
     """
 
     arch: str
     threads: int | None
     resolved: str
     device: str = ""
+    storage_buffers: int | None = None
 
     @property
     def gpu_style(self) -> bool:
@@ -107,6 +110,10 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
 
 PACK_VARIABLE = "TAICHI_RAIL_PACK"
 """Environment variable that fixes the realisations per lane (:func:`pack_size`)."""
+
+POOL_VARIABLE = "TAICHI_RAIL_POOL"
+"""Environment variable that, set to ``1``, pools the model's constant arrays on every
+backend (:func:`pool_constants`)."""
 
 GPU_ARCHS = ("cuda", "vulkan")
 """Taichi architectures on which a thread runs one realisation (lane pack 1)."""
@@ -182,7 +189,9 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
                            "device")
     device = {"cuda": devices.cuda_device_name,
               "vulkan": lambda: vulkan.name}.get(resolved, devices.cpu_name)()
-    return BackendSettings(arch=arch, threads=threads, resolved=resolved, device=device)
+    buffers = (vulkan.storage_buffers or None) if resolved == "vulkan" else None
+    return BackendSettings(arch=arch, threads=threads, resolved=resolved, device=device,
+                           storage_buffers=buffers)
 
 
 def _vulkan_device(arch: str) -> devices.VulkanDevice:
@@ -217,6 +226,18 @@ def pack_size(n_w: int) -> int:
     if forced:
         return check_pack(int(forced)) if forced.isdigit() else check_pack(forced)
     return 1 if ensure().gpu_style else cpu_pack(n_w)
+
+
+def pool_constants() -> bool:
+    """Whether the kernels take the model's constant arrays in two pools
+    (:mod:`taichi_rail.kernels.pool`): on a device that bounds the storage buffers a kernel
+    binds (Vulkan), or everywhere with ``TAICHI_RAIL_POOL=1`` (the backend-parity tests run
+    the CPU so, the argument layout of Vulkan). Elsewhere each array is an argument of its
+    own, as the CPU and CUDA kernels have always had them: pooled, the CPU's fast-math
+    groups a few operations differently (quickstart's sigma_P moves by 7e-15 relative)."""
+    if os.environ.get(POOL_VARIABLE, "").strip() == "1":
+        return True
+    return ensure().storage_buffers is not None
 
 
 def ensure() -> BackendSettings:

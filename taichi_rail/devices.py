@@ -47,6 +47,9 @@ class VulkanDevice:
     float64: whether its shaders have f64 (``shaderFloat64``).
     compute: whether it has a queue family with compute.
     wide_lines: ``wideLines`` (part of Taichi's device score).
+    storage_buffers: ``maxPerStageDescriptorStorageBuffers``, the storage buffers (one per
+        ndarray a kernel reads or writes) a compute shader may bind (32 on lavapipe; 0:
+        not known).
     """
 
     index: int
@@ -56,6 +59,7 @@ class VulkanDevice:
     float64: bool
     compute: bool
     wide_lines: bool
+    storage_buffers: int = 0
 
     @property
     def hardware(self) -> bool:
@@ -111,6 +115,9 @@ def _probe_vulkan() -> list[dict]:
             vk.vkGetPhysicalDeviceProperties(handles[i], props)
             head = (u32 * 5).from_buffer_copy(props.raw[:20])
             name = props.raw[20:276].split(b"\0", 1)[0].decode("utf-8", "replace")
+            # VkPhysicalDeviceLimits starts at byte 296 (after pipelineCacheUUID[16], at
+            # 8-byte alignment); maxPerStageDescriptorStorageBuffers is at 76 in it
+            storage = int.from_bytes(props.raw[372:376], sys.byteorder)
             # VkPhysicalDeviceFeatures: 55 VkBool32; wideLines is the 16th, shaderFloat64
             # the 40th
             feats = (u32 * 64)()
@@ -125,7 +132,7 @@ def _probe_vulkan() -> list[dict]:
                         "kind": DEVICE_TYPES[head[4]] if head[4] < 5 else "other",
                         "api": [(api >> 22) & 0x7F, (api >> 12) & 0x3FF],
                         "float64": bool(feats[39]), "compute": bool(compute),
-                        "wide_lines": bool(feats[15])})
+                        "wide_lines": bool(feats[15]), "storage_buffers": storage})
         return out
     finally:
         vk.vkDestroyInstance(instance, None)
@@ -144,7 +151,8 @@ def vulkan_devices() -> tuple[VulkanDevice, ...]:
         rows = []
     return tuple(VulkanDevice(index=r["index"], name=r["name"], kind=r["kind"],
                               api=tuple(r["api"]), float64=r["float64"], compute=r["compute"],
-                              wide_lines=r["wide_lines"]) for r in rows)
+                              wide_lines=r["wide_lines"],
+                              storage_buffers=r.get("storage_buffers", 0)) for r in rows)
 
 
 def _probe_env() -> dict[str, str]:

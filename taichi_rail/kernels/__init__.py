@@ -36,7 +36,15 @@ members, to ``@ti.func`` parameters annotated ``ti.template()``.
 """
 
 from .banded import BandedTrackData, BandedTrackHook
-from .builder import _KERNELS, EnsembleKernel, KernelModel, build, check_supported, kernel_for
+from .builder import (
+    _KERNELS,
+    EnsembleKernel,
+    KernelModel,
+    build,
+    check_supported,
+    kernel_for,
+    storage_buffers,
+)
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
@@ -55,6 +63,7 @@ from .mesh import MeshTrackData, MeshTrackHook
 
 __all__ = [
     "check_supported",
+    "storage_buffers",
     "UNROLL_WHEELS",
     "BandedTrackData",
     "BandedTrackHook",

@@ -14,6 +14,7 @@ over DOFs do not. A kernel is compiled once per shape (and cached on disk by Tai
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
 
 import gc
+from dataclasses import fields
 from types import SimpleNamespace
 from typing import Any, NamedTuple
 
@@ -37,23 +38,34 @@ from .contract import (
     WheelData,
 )
 from .mesh import MeshTrackHook
+from .pool import MODEL_GROUPS, POOLED_KINDS, PoolLayout
 
 
 class EnsembleKernel:
-    """A compiled ensemble kernel and the Taichi types of its argument groups.
+    """An ensemble kernel, compiled per pool layout, and the Taichi types of its argument
+    groups.
 
     Attributes
     ----------
-    kernel: the ``@ti.kernel`` ``kernel(state, work, model, records, *scalars)``
-        (:class:`~taichi_rail.kernels.contract.KernelScalars`).
+    make: ``make(layout)``, the ``@ti.kernel`` ``kernel(state, work, model, records,
+        *scalars)`` (:class:`~taichi_rail.kernels.contract.KernelScalars`) reading the
+        model's pooled arrays at the places of
+        :class:`~taichi_rail.kernels.pool.PoolLayout` ``layout``.
     types: the argument pack types ``state``, ``work`` (the integrator's work arrays),
-        ``model`` (nested: ``vehicle``, ``wheels``, ``track``, ``excitation``, whose types
-        are there too) and ``records``.
+        ``model`` (nested: ``vehicle``, ``wheels``, ``track``, ``excitation`` and
+        ``implicit``, each with its fields that are not pooled, where it has any, and the
+        pools ``pool_f64`` and ``pool_i32``) and ``records``.
     work: the names of the work arrays (:attr:`~taichi_rail.integrators.Integrator.work`).
+    pooled: whether the model's constant arrays travel in the pools (else the pools are
+        one unused element each, and every array is in its group's pack).
+    compiled: the kernels made so far, by layout (one in practice: the layout follows
+        from the compile-time shape).
     """
 
-    def __init__(self, kernel: Any, types: SimpleNamespace, work: tuple[str, ...]) -> None:
-        self.kernel, self.types, self.work = kernel, types, work
+    def __init__(self, make: Any, types: SimpleNamespace, work: tuple[str, ...],
+                 pooled: bool) -> None:
+        self.make, self.types, self.work, self.pooled = make, types, work, pooled
+        self.compiled: dict[PoolLayout, Any] = {}
 
     def __call__(self, state: StateData, work: dict[str, np.ndarray], vehicle: VehicleData,
                  wheels: WheelData, track: Any, excitation: ExcitationData,
@@ -69,16 +81,22 @@ class EnsembleKernel:
         after it (~0.02 ms), which frees them at once.
         """
         T = self.types
+        groups = dict(vehicle=vehicle, wheels=wheels, track=track, excitation=excitation,
+                      implicit=implicit)
+        layout = PoolLayout.of(groups, self.pooled)
+        kernel = self.compiled.get(layout)
+        if kernel is None:
+            kernel = self.compiled[layout] = self.make(layout)
+        pool_f64, pool_i32 = layout.pools(groups)
         enabled = gc.isenabled()
         gc.disable()
         try:
-            extra = {} if implicit is None else {"implicit": implicit.argpack(T.implicit)}
-            model = T.model(vehicle=vehicle.argpack(T.vehicle),
-                            wheels=wheels.argpack(T.wheels), track=track.argpack(T.track),
-                            excitation=excitation.argpack(T.excitation), **extra)
-            self.kernel(state.argpack(T.state), T.work(**work), model,
-                        records.argpack(T.records), *scalars.arguments())
-            del model
+            packs = {name: data.argpack(getattr(T, name)) for name, data in groups.items()
+                     if data is not None and getattr(T, name, None) is not None}
+            model = T.model(pool_f64=pool_f64, pool_i32=pool_i32, **packs)
+            kernel(state.argpack(T.state), T.work(**work), model, records.argpack(T.records),
+                   *scalars.arguments())
+            del model, packs
         finally:
             if enabled:
                 gc.enable()
@@ -133,21 +151,25 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     wbay = hook.window_bay
     f64 = ti.f64
     integ = shape.integrator
+    implicit = integ.implicit
+    pooled = shape.pooled
     types = SimpleNamespace(
-        state=StateData.taichi_type(ti, pk), vehicle=VehicleData.taichi_type(ti, pk),
-        wheels=WheelData.taichi_type(ti, pk), track=hook.data_type.taichi_type(ti, pk),
-        excitation=ExcitationData.taichi_type(ti, pk), records=RecordData.taichi_type(ti, pk),
+        state=StateData.taichi_type(ti, pk),
+        vehicle=VehicleData.taichi_type(ti, pk, pooled=pooled),
+        wheels=WheelData.taichi_type(ti, pk, pooled=pooled),
+        track=hook.data_type.taichi_type(ti, pk, pooled=pooled),
+        excitation=ExcitationData.taichi_type(ti, pk, pooled=pooled),
+        implicit=ImplicitData.taichi_type(ti, pk, pooled=pooled) if implicit else None,
+        records=RecordData.taichi_type(ti, pk),
         work=ti.types.argpack(**{name: pk.pack_array(2) for name in integ.work}))
     # nested in one argument pack: Taichi 1.7.4 mixes up the ndarrays of two top-level
-    # argument packs that have a member of the same name (vehicle.gravity, track.gravity),
-    # not those of nested ones
-    implicit = integ.implicit
-    extra = {}
-    if implicit:
-        types.implicit = ImplicitData.taichi_type(ti, pk)
-        extra["implicit"] = types.implicit
-    types.model = ti.types.argpack(vehicle=types.vehicle, wheels=types.wheels,
-                                   track=types.track, excitation=types.excitation, **extra)
+    # argument packs that have a member of the same name, not those of nested ones. The
+    # model's constant arrays travel in two pools (taichi_rail.kernels.pool: Vulkan binds
+    # a bounded number of buffers)
+    present = tuple(g for g in MODEL_GROUPS if getattr(types, g) is not None)
+    types.model = ti.types.argpack(**{g: getattr(types, g) for g in present},
+                                   pool_f64=ti.types.ndarray(dtype=f64, ndim=1),
+                                   pool_i32=ti.types.ndarray(dtype=ti.i32, ndim=1))
     top = [*types.state.members, *types.work.members, *types.records.members]
     if len(set(top)) != len(top):
         raise ValueError(f"the state, work and record arrays need distinct names: {top}")
@@ -320,11 +342,6 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         for j in ti.static(range(nw)):
             history[r, k, j] = P[j, l]
 
-    def implicit_of(model_pack):
-        # the implicit operators' pack (compile time, in ti.static): only implicit kernels
-        # have one
-        return model_pack.implicit if implicit else None
-
     @ti.func
     def completed(count, ran):
         # the steps this launch completed (ran: the time loop's own count). A driver with a
@@ -343,50 +360,64 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                 done = -1.0
         return done
 
-    @ti.kernel
-    def kernel(state: State, work: Work, model: Model, records: Recording, first: ti.i32,
-               count: ti.i32, dt: f64, x0: f64, speed: f64, inv_dx: f64, c_H: f64,
-               record_from: ti.i32, record_to: ti.i32, level: f64, every: ti.i32,
-               n_keep: ti.i32):
-        for p in range(state.y.shape[0]):
-            case = ti.static(KernelModel(model.vehicle, model.wheels, model.track,
-                                         model.excitation, x0, speed, inv_dx, c_H,
-                                         implicit_of(model)))
-            # every DOF of the pack lives in the pack-layout arrays (vector loads and
-            # stores, L1-resident); the contact forces in a register matrix (wheel, pack)
-            P = ti.Matrix.zero(f64, nw, L)
-            for j in ti.static(range(nw)):
-                set_row(P, j, ld(state.force, p, j))
-            ran = 0
-            for k in range(count):
-                s = first + k
-                t = ti.cast(s, f64) * dt
-                t_next = ti.cast(s + 1, f64) * dt
-                kw = window(s, dt, speed, case.track)
-                if kw != window(s - 1, dt, speed, case.track) and s > 0:
-                    shift(state.y, state.v, state.a_prev, p, case.track)
-                xoff = ti.cast(kw, f64) * wbay
-                integrator_step(case, state, work, p, s, t, t_next, dt, P, xoff)
-                P = contact(case, state.y, t_next, p, xoff)
-                if s + 1 >= record_from and s + 1 < record_to:
-                    record_wheels(P, state.y, records.stats, p, t_next, speed, dt, level,
-                                  case.wheels.static_load, case.wheels.x, xoff, case.track)
-                    track_record(state.y, state.v, p,
-                                 positions(t_next, speed, case.wheels.x, xoff), case.track,
-                                 records.track)
-                if p * L < n_keep and (s + 1) % every == 0:
-                    kh_idx = (s + 1) // every - 1
-                    if kh_idx < records.history.shape[1]:
-                        for l in ti.static(range(L)):
-                            if p * L + l < n_keep:
-                                keep_history(records.history, P, p * L + l, kh_idx, l)
-                if ti.static(settings.loop_limit):
-                    ran = ran + 1
-            for j in ti.static(range(nw)):
-                put(state.force, p, j, row(P, j))
-            put(records.track, p, hook.n_ts, splat(completed(count, ran)))
+    def make(layout: PoolLayout) -> Any:
+        """The kernel reading the model's pooled arrays at the places of ``layout``."""
 
-    return EnsembleKernel(kernel, types, integ.work)
+        def group(model_pack, name):
+            # the model group ``name`` in Taichi scope (compile time, in ti.static): its
+            # pooled arrays and its argument pack's; None for the implicit operators of an
+            # explicit kernel
+            if name == "implicit" and not implicit:
+                return None
+            members = getattr(model_pack, name) if name in present else None
+            return layout.view(name, members, model_pack.pool_f64, model_pack.pool_i32)
+
+        @ti.kernel
+        def kernel(state: State, work: Work, model: Model, records: Recording,
+                   first: ti.i32, count: ti.i32, dt: f64, x0: f64, speed: f64, inv_dx: f64,
+                   c_H: f64, record_from: ti.i32, record_to: ti.i32, level: f64,
+                   every: ti.i32, n_keep: ti.i32):
+            for p in range(state.y.shape[0]):
+                case = ti.static(KernelModel(group(model, "vehicle"), group(model, "wheels"),
+                                             group(model, "track"), group(model, "excitation"),
+                                             x0, speed, inv_dx, c_H, group(model, "implicit")))
+                # every DOF of the pack lives in the pack-layout arrays (vector loads and
+                # stores, L1-resident); the contact forces in a register matrix (wheel, pack)
+                P = ti.Matrix.zero(f64, nw, L)
+                for j in ti.static(range(nw)):
+                    set_row(P, j, ld(state.force, p, j))
+                ran = 0
+                for k in range(count):
+                    s = first + k
+                    t = ti.cast(s, f64) * dt
+                    t_next = ti.cast(s + 1, f64) * dt
+                    kw = window(s, dt, speed, case.track)
+                    if kw != window(s - 1, dt, speed, case.track) and s > 0:
+                        shift(state.y, state.v, state.a_prev, p, case.track)
+                    xoff = ti.cast(kw, f64) * wbay
+                    integrator_step(case, state, work, p, s, t, t_next, dt, P, xoff)
+                    P = contact(case, state.y, t_next, p, xoff)
+                    if s + 1 >= record_from and s + 1 < record_to:
+                        record_wheels(P, state.y, records.stats, p, t_next, speed, dt, level,
+                                      case.wheels.static_load, case.wheels.x, xoff, case.track)
+                        track_record(state.y, state.v, p,
+                                     positions(t_next, speed, case.wheels.x, xoff), case.track,
+                                     records.track)
+                    if p * L < n_keep and (s + 1) % every == 0:
+                        kh_idx = (s + 1) // every - 1
+                        if kh_idx < records.history.shape[1]:
+                            for l in ti.static(range(L)):
+                                if p * L + l < n_keep:
+                                    keep_history(records.history, P, p * L + l, kh_idx, l)
+                    if ti.static(settings.loop_limit):
+                        ran = ran + 1
+                for j in ti.static(range(nw)):
+                    put(state.force, p, j, row(P, j))
+                put(records.track, p, hook.n_ts, splat(completed(count, ran)))
+
+        return kernel
+
+    return EnsembleKernel(make, types, integ.work, pooled)
 
 
 def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,
@@ -512,7 +543,8 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
                         prescribed=bool(model.prescribed),
                         pattern_kc=_pattern((np.asarray(model.A_K) != 0)
                                             | (np.asarray(model.A_C) != 0)),
-                        pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack)
+                        pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack,
+                        pooled=backend.pool_constants())
     if shape not in _KERNELS:
         _KERNELS[shape] = build(shape, hook)
     return _KERNELS[shape], hook
@@ -523,17 +555,48 @@ def _pattern(nonzero: np.ndarray) -> tuple[tuple[int, ...], ...]:
     return tuple(tuple(int(k) for k in np.flatnonzero(row)) for row in nonzero)
 
 
-def check_supported(model: EnsembleModel, integrator: str | Integrator) -> None:
-    """Refuse, with :class:`~taichi_rail.backend.BackendError`, a kernel the backend in
-    force is known not to run: on Vulkan, an implicit integrator on a fixed mesh (the
-    launch of Newmark's kernel on ``fe-discrete`` and ``bridge`` crashed the process on
-    lavapipe, in Taichi's launch, not always; run it with ``--arch cpu`` or
-    ``run.integrator = "rk4"``, which Vulkan runs)."""
+TAICHI_BUFFERS = 2
+"""Storage buffers Taichi's SPIR-V code may bind besides the kernel's ndarrays (its global
+temporaries and the root of its fields), counted by :func:`storage_buffers`."""
+
+
+def storage_buffers(model: EnsembleModel, integrator: str | Integrator) -> int:
+    """The storage buffers the kernel for ``model`` and ``integrator`` binds at most on
+    Vulkan: one per ndarray (the state, work and record arrays, the model groups'
+    per-realisation arrays and the two pools of :mod:`taichi_rail.kernels.pool`) and
+    :data:`TAICHI_BUFFERS`."""
+    integ = get_integrator(integrator)
+    track = MeshTrackHook.data_type if model.on_fixed_mesh else BandedTrackHook.data_type
+    groups = [VehicleData, WheelData, track, ExcitationData]
+    if integ.implicit:
+        groups.append(ImplicitData)
+    own = sum(f.metadata["kind"] not in POOLED_KINDS for g in groups for f in fields(g))
+    return (len(fields(StateData)) + len(integ.work) + len(fields(RecordData)) + own + 2
+            + TAICHI_BUFFERS)
+
+
+def check_supported(model: EnsembleModel, integrator: str | Integrator,
+                    histories: int = 0) -> None:
+    """Refuse, with :class:`~taichi_rail.backend.BackendError`, a kernel the device in force
+    cannot bind: more storage buffers (:func:`storage_buffers`) than the Vulkan device
+    allows a shader (``maxPerStageDescriptorStorageBuffers``; past it Taichi 1.7.4 does not
+    refuse, and lavapipe leaves arrays unwritten or crashes). Also refused on Vulkan:
+    ``histories`` (realisations whose force histories are kept) on a fixed mesh, whose
+    histories came back holding another array's values on lavapipe once the constants were
+    pooled, with RK4 and with Newmark (every other result of those runs agreed with the
+    CPU; the cause is not found)."""
     from .. import backend
 
     settings = backend.ensure()
-    if settings.spirv and model.on_fixed_mesh and get_integrator(integrator).implicit:
+    if settings.spirv and histories and model.on_fixed_mesh:
         raise backend.BackendError(
-            f"run.integrator = {get_integrator(integrator).name!r} on a fixed-mesh track is "
-            f"not supported on arch = 'vulkan' ({settings.device}): its launch crashed the "
-            "process on lavapipe; use --arch cpu, or run.integrator = \"rk4\"")
+            f"record.histories = {histories} on a fixed-mesh track is not supported on "
+            "arch = 'vulkan': the force histories came back wrong on lavapipe; use "
+            "record.histories = 0 or --arch cpu")
+    limit = settings.storage_buffers
+    needed = storage_buffers(model, integrator)
+    if limit is not None and needed > limit:
+        raise backend.BackendError(
+            f"the kernel of run.integrator = {get_integrator(integrator).name!r} on this "
+            f"track binds {needed} storage buffers, and the Vulkan device {settings.device!r} "
+            f"allows {limit}: use --arch cpu or a device that allows more")

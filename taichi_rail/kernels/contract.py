@@ -42,25 +42,33 @@ class KernelData:
     """A named group of kernel arguments (subclass it, one :func:`kernel_field` per field).
 
     Array fields must be C-contiguous, of their kind's dtype, with at least one element.
-    Taichi 1.7.4 allows a kernel 64 argument elements on the CPU, every array, scalar and
-    argument pack counting one (the kernel with RK4 on a fixed mesh uses 60): a hook with
-    many small constants groups them in one array with named indices
-    (:data:`taichi_rail.kernels.mesh.X_OFFSET` ...).
+    In the model's groups (vehicle, wheels, track, excitation, implicit) the ``f64`` and
+    ``i32`` fields are constants of the launch: they travel in the model's two pools
+    (:mod:`taichi_rail.kernels.pool`), and the kernel must not write them. Taichi 1.7.4
+    allows a kernel 64 argument elements on the CPU, every array, scalar and argument pack
+    counting one: a hook with many small constants groups them in one array with named
+    indices (:data:`taichi_rail.kernels.mesh.X_OFFSET` ...).
     """
 
     @classmethod
-    def taichi_type(cls, ti: Any, pk: Any) -> Any:
+    def taichi_type(cls, ti: Any, pk: Any, *, pooled: bool = False) -> Any:
         """The Taichi argument pack type of the group (``pk``: the pack helpers of
-        :func:`taichi_rail.packs.pack_functions`)."""
+        :func:`taichi_rail.packs.pack_functions`); ``pooled``: without the fields that
+        travel in the model's pools (:mod:`taichi_rail.kernels.pool`), ``None`` where no
+        field is left."""
+        from .pool import POOLED_KINDS
+
         members = {}
         for f in fields(cls):
             kind, ndim = f.metadata["kind"], f.metadata["ndim"]
+            if pooled and kind in POOLED_KINDS:
+                continue
             if kind == "pack":
                 members[f.name] = pk.pack_array(ndim)
             else:
                 members[f.name] = ti.types.ndarray(dtype=ti.f64 if kind == "f64" else ti.i32,
                                                    ndim=ndim)
-        return ti.types.argpack(**members)
+        return ti.types.argpack(**members) if members else None
 
     def in_packs(self, L: int, *, own_lines: bool = False) -> "KernelData":
         """A copy with every ``pack`` field in the pack layout of ``L`` realisations per
@@ -71,9 +79,9 @@ class KernelData:
                                 for f in fields(self) if f.metadata["kind"] == "pack"})
 
     def argpack(self, T: Any) -> Any:
-        """The Taichi argument pack of type ``T`` (:meth:`taichi_type`) holding the
-        fields."""
-        return T(**{f.name: getattr(self, f.name) for f in fields(self)})
+        """The Taichi argument pack of type ``T`` (:meth:`taichi_type`) holding its
+        members' fields."""
+        return T(**{name: getattr(self, name) for name in T.members})
 
 
 @dataclass
@@ -289,7 +297,8 @@ class KernelShape:
     forces are the static loads).
     pattern_kc, pattern_w: per vehicle DOF, the columns where ``A_K`` or ``A_C`` is nonzero
     and the wheels where ``W`` is (empty: dense). pack: realisations per lane
-    (:mod:`taichi_rail.packs`).
+    (:mod:`taichi_rail.packs`). pooled: whether the model's constant arrays travel in two
+    pools (:func:`taichi_rail.backend.pool_constants`).
     """
 
     n_v: int
@@ -303,6 +312,7 @@ class KernelShape:
     pattern_w: tuple[tuple[int, ...], ...] = ()
     pack: int = 1
     new_flats: bool = False
+    pooled: bool = False
 
 
 UNROLL_WHEELS = 2

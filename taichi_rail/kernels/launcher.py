@@ -13,7 +13,7 @@ from ..initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from ..integrators import Integrator, get_integrator
 from ..packs import aligned_zeros, check_pack, from_packs, line_columns, padded
 from ..records import Records
-from .builder import EnsembleKernel, kernel_for
+from .builder import EnsembleKernel, check_supported, kernel_for
 from .contract import (
     ExcitationData,
     ImplicitData,
@@ -45,10 +45,11 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     from .. import backend
 
     integ = get_integrator(integrator)
+    keep = records.history.shape[0] if records.history.shape[1] else 0
+    check_supported(model, integ, keep)
     L = backend.pack_size(model.n_w) if pack is None else check_pack(pack)
     kernel, hook = kernel_for(model, integ, hook, profiles.flat_wheels(model.n_w), L,
                               new_flats=profiles.new_flats)
-    keep = records.history.shape[0] if records.history.shape[1] else 0
     hist = records.history if keep else np.zeros((1, 1, model.n_w))  # kernel needs an array
     for name, arr in (("state.y", state.y), ("state.v", state.v), ("state.a_prev", state.a_prev),
                       ("state.force", state.force), ("records.stats", records.stats),

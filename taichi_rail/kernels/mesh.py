@@ -46,9 +46,9 @@ class MeshTrackData(KernelData):
         :class:`~taichi_rail.fixed_mesh.SupportLayout` (ballast factors, then pad factors).
 
     The arrays of supports and probes have one unused row where there are none. Small
-    arrays are grouped (``dof_values``, ``moment``, ``constants``): Vulkan allows a kernel
-    64 argument elements, and the lavapipe launch of Newmark's kernel on this mesh crashed
-    with 62 (writes to the last arrays failed); grouped, it has 59.
+    arrays are grouped (``dof_values``, ``moment``, ``constants``): Taichi 1.7.4 allows a
+    kernel 64 argument elements on the CPU. Every field but ``ballast`` travels in the
+    model's pools (:mod:`taichi_rail.kernels.pool`).
     """
 
     K: np.ndarray = kernel_field("f64", 2)

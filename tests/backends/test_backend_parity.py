@@ -1,7 +1,8 @@
 """Backend parity: small campaigns on every backend this machine has, per realisation
 against the CPU (``benchmarks/parity.py``), each backend in a fresh process.
 
-Backends: the CPU with lane pack 1 (the layout of CUDA and Vulkan) always; Vulkan where a
+Backends: the CPU with lane pack 1 (the layout of CUDA and Vulkan) and the model's constant
+arrays pooled (Vulkan's arguments, :mod:`taichi_rail.kernels.pool`) always; Vulkan where a
 Vulkan device with f64 exists (lavapipe in CI: ``.ci/run`` installs ``mesa-vulkan-drivers``);
 CUDA where ``nvidia-smi`` is found. Without a device those tests skip, saying why.
 
@@ -29,9 +30,9 @@ from taichi_rail import devices
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark"]
-"""The cases of the default test run; the beam and the fixed mesh run in the slow suite
-(about a minute each on lavapipe)."""
-SLOW = ["bogie-beam-newmark", "flat-fe-rk4"]
+"""The cases of the default test run; the beam and the fixed meshes run in the slow suite
+(one to three minutes each on lavapipe)."""
+SLOW = ["bogie-beam-newmark", "flat-fe-rk4", "flat-fe-newmark", "bridge-newmark"]
 
 
 def _vulkan_reason() -> str | None:
@@ -45,7 +46,7 @@ def _vulkan_reason() -> str | None:
 
 
 BACKENDS = {
-    "cpu-pack1": (["--arch", "cpu", "--pack", "1"], None),
+    "cpu-pack1-pooled": (["--arch", "cpu", "--pack", "1", "--pool"], None),
     "vulkan": (["--arch", "vulkan"], _vulkan_reason()),
     "cuda": (["--arch", "cuda"], None if devices.cuda_available() else "no CUDA device"),
 }
@@ -109,21 +110,3 @@ def test_every_parity_case_is_a_campaign():
     for name in CASES:
         d = reduced(name)
         assert len(tr.load_campaign(d).cases) == 1 and d["ensemble"]["size"] == 2
-
-
-def test_vulkan_refuses_newmark_on_a_fixed_mesh(tmp_path):
-    """Newmark's kernel on a fixed mesh is refused on Vulkan (its launch crashed lavapipe):
-    one line and exit code 2, before a store is made."""
-    reason = _vulkan_reason()
-    if reason:
-        pytest.skip(reason)
-    env = dict(os.environ, PYTHONPATH=str(ROOT))
-    env.setdefault("XDG_RUNTIME_DIR", str(tmp_path))
-    store = tmp_path / "flat.zarr"
-    done = subprocess.run([sys.executable, "-m", "ensembles.cli", "run",
-                           str(ROOT / "ensembles/campaigns/ch6_wheel_flat.toml"), "--size", "2",
-                           "--arch", "vulkan", "--out", str(store)], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 2, done.stderr[-2000:]
-    assert "not supported on arch = 'vulkan'" in done.stderr
-    assert not store.exists()
