@@ -21,6 +21,8 @@ from collections import defaultdict
 from pathlib import Path
 
 LIST = Path(__file__).resolve().parent.parent / "tests" / "slow_tests.txt"
+ALWAYS = ("tests/backends/",)
+"""Tests never listed: the backend-parity suite runs in every CI run."""
 LINE = re.compile(r"^([0-9.]+)s (setup|call|teardown)\s+(\S+)")
 
 
@@ -52,13 +54,15 @@ def main() -> None:
     for key, t in sorted(times.items(), key=lambda kv: -kv[1]):
         if left <= args.budget:
             break
-        if key not in slow:
+        if key not in slow and not key.startswith(ALWAYS):
             slow.add(key)
             left -= t
-    header = ("# Tests marked slow by tests/conftest.py (kept out of `python -m pytest -q`; run\n"
-              "# them with `python -m pytest -m slow`): the slowest ones, listed by\n"
-              "# scripts/slow_tests.py from a --durations=0 run, until the rest fits\n"
-              f"# {args.budget:.0f} s on 2 cores (estimated rest: {left:.0f} s).\n")
+    header = ("# Tests marked slow by tests/conftest.py: kept out of the README's\n"
+              "# `python -m pytest -q` (6 minutes at most on 2 cores), run with\n"
+              "# `python -m pytest -m slow`. The slowest of a --durations=0 run, listed by\n"
+              "# scripts/slow_tests.py until the rest fits "
+              f"{args.budget:.0f} s (estimated: {left:.0f} s);\n"
+              "# the backend-parity tests are never listed (CI must run them).\n")
     LIST.write_text(header + "".join(f"{k}\n" for k in sorted(slow)))
     print(f"{len(slow)} tests listed; the rest: {left:.0f} s over {len(times) - len(slow)} tests")
 
