@@ -39,14 +39,33 @@ CASES: dict[str, tuple[str, dict]] = {
                                                  "run.distance": 120.0, "run.warmup": 40.0}),
     "bogie-beam-newmark": ("ch5_hertz_linearisation.toml", {"run.distance": 40.0,
                                                             "run.warmup": 20.0}),
-    # Vulkan refuses force histories on a fixed mesh (kernels.check_supported)
+    # with the campaign's kept force history (record.histories = 1)
     "flat-fe-rk4": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.warmup": 1.0,
-                                            "run.distance": 3.0, "record.histories": 0}),
-    "flat-fe-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 1.0, "run.distance": 2.0,
-                                                "record.histories": 0}),
+                                            "run.distance": 3.0}),
+    "flat-fe-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
     "bridge-newmark": ("ch7_track_on_bridge.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
 }
-"""The parity cases."""
+"""The parity cases (tests/backends/test_backend_parity.py)."""
+
+CAMPAIGN_CASES: dict[str, tuple[str, dict]] = {
+    # every other shipped campaign, reduced the same way, the fixed meshes to a few metres
+    # (``run --campaigns``; not in the tests: lavapipe takes minutes per fixed-mesh case)
+    "ch3-coach": ("ch3_parametric_coach.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
+    "ch3-loco": ("ch3_parametric_loco.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
+    "ch4-wagon": ("ch4_wagon_coupling.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
+    "ch6-ballast": ("ch6_ballast_stiffness.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
+    "ch6-dipped-joint": ("ch6_dipped_joint.toml", {"run.warmup": 1.0, "run.distance": 2.0,
+                                                   "defect.position": 17.0}),
+    "ch6-hung-sleeper": ("ch6_hung_sleeper.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
+    "ch6-long-window": ("ch6_long_run_window.toml", {"run.warmup": 2.0, "run.distance": 4.0,
+                                                    "defect.position": 24.0}),
+    "ch6-random": ("ch6_random_profile.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
+    "ch7-case-study": ("ch7_case_study.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
+    "ch7-impact": ("ch7_impact_factors.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
+    "hslm-a1": ("hslm_a1_bridge.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
+    "measured": ("measured_profile.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
+}
+"""Every shipped campaign not among :data:`CASES`, reduced."""
 
 SCALE_FLOOR = 1e-9
 """Relative tolerance floor of the comparison (the issue's lowest allowed)."""
@@ -55,7 +74,7 @@ SCALE_FLOOR = 1e-9
 def reduced(name: str) -> dict:
     """The campaign of parity case ``name`` as a dict: two realisations in one chunk, the
     first value of every sweep key, the overrides."""
-    file, overrides = CASES[name]
+    file, overrides = {**CASES, **CAMPAIGN_CASES}[name]
     with open(CAMPAIGNS / file, "rb") as f:
         d = tomllib.load(f)
     sweeps = d.pop("sweep", None)
@@ -63,11 +82,17 @@ def reduced(name: str) -> dict:
         first = sweeps[0] if isinstance(sweeps, list) else sweeps
         for key, values in first.items():
             overrides = {key: values[0], **overrides}
+    irregularity = d.get("irregularity", {})
+    if "file" in irregularity:  # read from the campaign's folder, as for the file itself
+        irregularity["file"] = str(CAMPAIGNS / irregularity["file"])
     d["ensemble"] = {"size": 2, "chunk": 2}
     d.setdefault("campaign", {})["name"] = f"parity-{name}"
     for key, value in overrides.items():
         table, field = key.split(".", 1)
-        d.setdefault(table, {})[field] = value
+        target = d.setdefault(table, {})
+        if isinstance(target, list):  # an array of tables ([[defect]]): as a sweep does
+            target = target[0]
+        target[field] = value
     return d
 
 
@@ -127,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--pool", action="store_true",
                    help="the model's constant arrays in pools, as on Vulkan (TAICHI_RAIL_POOL)")
     r.add_argument("--out", required=True, type=Path)
+    r.add_argument("--campaigns", action="store_true",
+                   help=f"also every other shipped campaign, reduced: {list(CAMPAIGN_CASES)}")
     r.add_argument("cases", nargs="*", help=f"default: all of {list(CASES)}")
     c = sub.add_parser("compare", help="largest relative difference per case and variable")
     c.add_argument("a", type=Path)
@@ -137,7 +164,10 @@ def main(argv: list[str] | None = None) -> int:
             os.environ["TAICHI_RAIL_PACK"] = str(args.pack)
         if args.pool:
             os.environ["TAICHI_RAIL_POOL"] = "1"
-        walls = run(args.arch, args.cases or list(CASES), args.out)
+        names = args.cases or list(CASES)
+        if args.campaigns:
+            names += [n for n in CAMPAIGN_CASES if n not in names]
+        walls = run(args.arch, names, args.out)
         print(json.dumps(walls))
         return 0
     a, wa = load(args.a)

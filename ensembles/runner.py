@@ -151,7 +151,7 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
         from taichi_rail.kernels import check_supported
 
         for pos, case in enumerate(campaign.cases):  # refused before the store is made
-            check_supported(plans[pos].model, case.run.integrator, case.record.histories)
+            check_supported(plans[pos].model, case.run.integrator)
         prov = {"arch": f"{arch} ({settings.resolved})", "threads": threads,
                 "scheduler": "local", "device": settings.device}
     else:

@@ -14,7 +14,7 @@ over DOFs do not. A kernel is compiled once per shape (and cached on disk by Tai
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
 
 import gc
-from dataclasses import fields
+from dataclasses import fields, replace
 from types import SimpleNamespace
 from typing import Any, NamedTuple
 
@@ -80,6 +80,8 @@ class EnsembleKernel:
         promoted to an old generation meanwhile) and the young generations are collected
         after it (~0.02 ms), which frees them at once.
         """
+        import taichi as ti
+
         T = self.types
         groups = dict(vehicle=vehicle, wheels=wheels, track=track, excitation=excitation,
                       implicit=implicit)
@@ -94,9 +96,18 @@ class EnsembleKernel:
             packs = {name: data.argpack(getattr(T, name)) for name, data in groups.items()
                      if data is not None and getattr(T, name, None) is not None}
             model = T.model(pool_f64=pool_f64, pool_i32=pool_i32, **packs)
-            kernel(state.argpack(T.state), T.work(**work), model, records.argpack(T.records),
+            # the kept force histories travel in a Taichi ndarray, not as the numpy array:
+            # on Vulkan (lavapipe) a fixed mesh's kernel handed the numpy array kept nothing
+            # there (copied back: zeros, or another array's values when it was not aligned),
+            # while direct stores at constant indices did land; every other numpy argument
+            # comes back right. Its values are stored, not computed: no bit changes
+            history = ti.ndarray(dtype=ti.f64, shape=records.history.shape)
+            history.from_numpy(records.history)
+            kept = replace(records, history=history)
+            kernel(state.argpack(T.state), T.work(**work), model, kept.argpack(T.records),
                    *scalars.arguments())
-            del model, packs
+            records.history[...] = history.to_numpy()
+            del model, packs, history, kept
         finally:
             if enabled:
                 gc.enable()
@@ -575,24 +586,14 @@ def storage_buffers(model: EnsembleModel, integrator: str | Integrator) -> int:
             + TAICHI_BUFFERS)
 
 
-def check_supported(model: EnsembleModel, integrator: str | Integrator,
-                    histories: int = 0) -> None:
+def check_supported(model: EnsembleModel, integrator: str | Integrator) -> None:
     """Refuse, with :class:`~taichi_rail.backend.BackendError`, a kernel the device in force
     cannot bind: more storage buffers (:func:`storage_buffers`) than the Vulkan device
     allows a shader (``maxPerStageDescriptorStorageBuffers``; past it Taichi 1.7.4 does not
-    refuse, and lavapipe leaves arrays unwritten or crashes). Also refused on Vulkan:
-    ``histories`` (realisations whose force histories are kept) on a fixed mesh, whose
-    histories came back holding another array's values on lavapipe once the constants were
-    pooled, with RK4 and with Newmark (every other result of those runs agreed with the
-    CPU; the cause is not found)."""
+    refuse, and lavapipe leaves arrays unwritten or crashes)."""
     from .. import backend
 
     settings = backend.ensure()
-    if settings.spirv and histories and model.on_fixed_mesh:
-        raise backend.BackendError(
-            f"record.histories = {histories} on a fixed-mesh track is not supported on "
-            "arch = 'vulkan': the force histories came back wrong on lavapipe; use "
-            "record.histories = 0 or --arch cpu")
     limit = settings.storage_buffers
     needed = storage_buffers(model, integrator)
     if limit is not None and needed > limit:

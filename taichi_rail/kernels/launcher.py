@@ -46,7 +46,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
 
     integ = get_integrator(integrator)
     keep = records.history.shape[0] if records.history.shape[1] else 0
-    check_supported(model, integ, keep)
+    check_supported(model, integ)
     L = backend.pack_size(model.n_w) if pack is None else check_pack(pack)
     kernel, hook = kernel_for(model, integ, hook, profiles.flat_wheels(model.n_w), L,
                               new_flats=profiles.new_flats)

@@ -110,3 +110,16 @@ def test_every_parity_case_is_a_campaign():
     for name in CASES:
         d = reduced(name)
         assert len(tr.load_campaign(d).cases) == 1 and d["ensemble"]["size"] == 2
+
+
+def test_every_shipped_campaign_has_a_reduced_case():
+    """``python -m benchmarks.parity run --campaigns`` covers every shipped campaign, each
+    reduced to one case of two realisations that loads."""
+    import ensembles as tr
+    from benchmarks.parity import CAMPAIGN_CASES, CAMPAIGNS, reduced
+
+    files = {file for file, _ in (*CASES.values(), *CAMPAIGN_CASES.values())}
+    assert files == {p.name for p in CAMPAIGNS.glob("*.toml")}
+    for name in CAMPAIGN_CASES:
+        d = reduced(name)
+        assert len(tr.load_campaign(d).cases) == 1 and d["ensemble"]["size"] == 2

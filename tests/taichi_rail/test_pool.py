@@ -130,17 +130,3 @@ def test_a_device_that_binds_too_few_buffers_is_refused(monkeypatch):
                                     device="lavapipe", storage_buffers=32)
     monkeypatch.setattr(backend, "ensure", lambda: roomy)
     kernels.check_supported(model, "newmark")  # no refusal
-
-
-def test_vulkan_refuses_force_histories_on_a_fixed_mesh(monkeypatch):
-    """On lavapipe the force histories of fixed-mesh runs came back holding another array's
-    values (every other result agreed with the CPU): refused, not returned wrong."""
-    vulkan = backend.BackendSettings(arch="vulkan", threads=None, resolved="vulkan",
-                                     device="lavapipe", storage_buffers=32)
-    monkeypatch.setattr(backend, "ensure", lambda: vulkan)
-    mesh, banded = SimpleNamespace(on_fixed_mesh=True), SimpleNamespace(on_fixed_mesh=False)
-    for integrator in ("rk4", "newmark"):
-        with pytest.raises(backend.BackendError, match="record.histories = 1"):
-            kernels.check_supported(mesh, integrator, histories=1)
-        kernels.check_supported(mesh, integrator, histories=0)
-        kernels.check_supported(banded, integrator, histories=1)
