@@ -19,9 +19,12 @@ Discretely supported track (``fe-discrete``, ``RECEPTANCE = "bay-averaged"``, do
 (:mod:`analysis.bay_average`). The random part is predicted at each phase ``s`` of the bay
 and its PSD averaged over the bay, ``S_P = Σ_q w_q |H_P(Omega; s_q)|² G``; the FRFs shown
 (:func:`frequency_response`) use the bay-averaged receptance. The deterministic
-sleeper-passing harmonic (:func:`sleeper_passing`) is predicted apart: the variation of the
-static rail deflection under the wheels over a bay is an equivalent irregularity, periodic
-in the bay, driven through the FRF of the bay-averaged track.
+sleeper-passing harmonic is predicted apart, as the exact periodic steady state of the
+linearised vehicle rolling over the periodic mesh
+(:func:`analysis.periodic_passing.periodic_sleeper_passing`). :func:`sleeper_passing` keeps
+the first-order model it replaced (the variation of the static rail deflection under the
+wheels over a bay as an equivalent irregularity, driven through the FRF of the bay-averaged
+track), 3-15 % off the time domain at 40-60 m/s, for comparison.
 """
 
 from __future__ import annotations
@@ -36,6 +39,11 @@ from taichi_rail.excitation import TrackPSD
 from taichi_rail.system import LinearSystem, System, assemble
 from taichi_rail.tracks import TrackModel, receptance_from_matrices
 
+from .passing_harmonics import (  # noqa: F401 - re-exported
+    SLEEPER_PASSING_MAX_FREQUENCY,
+    SleeperPassingWheel,
+    vehicle_receptance,
+)
 from .peaks import first_peak_exceedance, peak_count, rice_rates, spectral_parameters
 
 RECEPTANCES = ("infinite", "matrices")
@@ -234,36 +242,13 @@ def resonance_route_frequencies(lin: LinearSystem, track: TrackModel | None = No
     return np.sort(wd) / lin.speed
 
 
-SLEEPER_PASSING_MAX_FREQUENCY = 2000.0
-"""Highest harmonic [Hz] of the sleeper-passing frequency summed in its RMS: past the
-contact resonance (1.45 kHz for bogie-ch6 on the default track). On that case the RMS
-changes by < 1 % from 1 kHz to 2 kHz and by < 0.15 % from 2 kHz to 4 kHz at 20-60 m/s
-(tests/analysis/test_bay_average.py)."""
-
-
-@dataclass(frozen=True)
-class SleeperPassingWheel:
-    """The sleeper-passing harmonic of one wheel's contact force.
-
-    Attributes
-    ----------
-    rms: RMS of the periodic part about its mean [N]. amplitudes: amplitude (half the peak
-    to peak of each sinusoid) of harmonics 1, 2, ... of the sleeper-passing frequency [N].
-    frequency: the sleeper-passing frequency ``c / bay`` [Hz]. irregularity: amplitudes of
-    the equivalent irregularity under this wheel, harmonics 1, 2, ... [m].
-    """
-
-    rms: float
-    amplitudes: tuple[float, ...]
-    frequency: float
-    irregularity: tuple[float, ...]
-
-
 def sleeper_passing(lin: LinearSystem, track: TrackModel, harmonics: int | None = None
                     ) -> tuple[SleeperPassingWheel, ...]:
     """Sleeper-passing harmonic of every wheel on a discretely supported track (smooth rail).
 
-    First-order (equivalent-irregularity) model, docs/model.md §8: with the static loads
+    First-order (equivalent-irregularity) model, kept for comparison: ``predict`` uses the
+    exact periodic steady state (:mod:`analysis.periodic_passing`), which this model misses
+    by 3-15 % at 40-60 m/s (bogie-ch6, docs/model.md §8). With the static loads
     ``P_s`` standing at phase ``s`` of the bay the rail under wheel ``j`` deflects
     ``w_j(s) = Σ_k R_jk(0; s) P_s,k``; its variation ``r_j(s) = w_j(s) - mean`` enters the
     Hertz compression exactly as an irregularity does, and, periodic in the bay, has the
@@ -395,18 +380,6 @@ class Prediction:
     response: FrequencyResponse
 
 
-def vehicle_receptance(lin: LinearSystem, omega: np.ndarray) -> np.ndarray:
-    """``R_vehicle = Wᵀ (K - omega² M + i omega C)⁻¹ W`` at the wheels [m/N],
-    (n_omega, n_w, n_w), for ``omega`` [rad/s] (> 0 for a vehicle without ground springs)."""
-    w = np.atleast_1d(np.asarray(omega, dtype=float))
-    v = lin.vehicle
-    nw = lin.n_wheels
-    D = v.K[None] - w[:, None, None] ** 2 * v.M[None] + 1j * w[:, None, None] * v.C[None]
-    W = np.zeros((v.n_dof, nw))
-    W[v.wheel_dofs, np.arange(nw)] = 1.0
-    return W.T[None] @ np.linalg.solve(D, np.broadcast_to(W, (w.size,) + W.shape))
-
-
 def bay_averaged_force_power(lin: LinearSystem, track: TrackModel,
                              route_frequency: np.ndarray) -> np.ndarray:
     """``Σ_q w_q |H_P,j(Omega; s_q)|²`` [N²/m²], (n, n_w): the contact-force FRF power per
@@ -484,12 +457,17 @@ def predict(system: System, psd: TrackPSD, *, exceedance: tuple[float, float] | 
         (:data:`RECEPTANCES`).
 
     On ``fe-discrete`` the random part is averaged over the bay and the sleeper-passing
-    harmonic is predicted apart (:func:`sleeper_passing`, :class:`WheelPrediction`).
+    harmonic is predicted apart (:func:`analysis.periodic_passing.periodic_sleeper_passing`,
+    :class:`WheelPrediction`).
     """
     _check_receptance(receptance)
     lin = assemble(system)
     moments = spectral_moments(lin, system.track, psd, receptance=receptance)
-    passing = sleeper_passing(lin, system.track) if bay_averaged(system.track) else None
+    passing = None
+    if bay_averaged(system.track):
+        from .periodic_passing import periodic_sleeper_passing
+
+        passing = periodic_sleeper_passing(lin, system.track)
     wheels = []
     for j, (m0, m2, m4) in enumerate(moments):
         N0, Np, beta = spectral_parameters(m0, m2, m4)

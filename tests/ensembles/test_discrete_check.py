@@ -21,14 +21,16 @@ pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
 
 def test_random_part_and_sleeper_passing_against_the_prediction():
     """40 m/s, 8 realisations of 100 m after a 10 s warm-up: |z_random| < 3.5 per wheel; the
-    time domain's sleeper-passing RMS within 15 % of the first-order prediction (measured
-    -2.9 % front, -13.1 % rear at 40 m/s: the rear wheel rides in the front wheel's track
-    waves, which the frozen receptance does not carry; docs/model.md §8)."""
+    time domain's sleeper-passing RMS within 1 % of the prediction, the exact periodic
+    steady state (measured -0.08 % front, -0.11 % rear with 400 m; the first-order model it
+    replaced was 3 and 15 % off, the rear wheel riding in the front wheel's track waves;
+    docs/model.md §8). 1 %: the time step moves the time domain by up to 0.04 %, its 42 m
+    window with free ends by about 0.1 %."""
     row = check_speed(40.0, 8, 100.0)
     assert row["realisations"] == 8
     for w in row["wheels"]:
         assert abs(w["z_random"]) < 3.5, w
-        assert abs(w["sleeper_passing_rel"]) < 0.15, w
+        assert abs(w["sleeper_passing_rel"]) < 0.01, w
         assert w["mc_random_std"] > 0.5 * w["predicted_random_std"], w
 
 
@@ -68,11 +70,11 @@ def test_run_and_report_carry_the_fe_discrete_prediction(tmp_path):
         p = w["predicted"]
         assert p["std"] == pytest.approx((p["m0"] + p["sleeper_passing_rms"] ** 2) ** 0.5)
         # the time domain's sleeper passing apart (ensembles.sleeper_passing): the smooth
-        # twin's RMS against the first-order prediction (within 15 % at 40 m/s, as above;
-        # the 11 m window here holds 7 bays; 4 m of warm-up leave the start transient in
-        # the random part, so its size is not checked here: the CI test above does that)
+        # twin's RMS against the prediction (the 11 m window here holds 7 bays and 4 m of
+        # warm-up leave the start transient in it: 5 %, not the 1 % of the test above;
+        # the random part's size is not checked here either, the test above does that)
         sp, r = w["sleeper_passing_rms"], w["std_random"]
-        assert sp == pytest.approx(p["sleeper_passing_rms"], rel=0.15)
+        assert sp == pytest.approx(p["sleeper_passing_rms"], rel=0.05)
         assert r["ci95"][0] <= r["estimate"] <= r["ci95"][1]
     text = write_report(tmp_path / "s.zarr", tmp_path / "rep").read_text()
     assert "σ_P predicted = random part (bay-averaged) ⊕ sleeper passing" in text
