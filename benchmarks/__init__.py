@@ -1,4 +1,4 @@
-"""Benchmarks of taichi-rail against the peers a user would write (issue 8).
+"""Benchmarks of taichi-rail against the peers a user would write.
 
 Not part of the installed package: run them in the root of a source checkout as their own
 module, ``python -m benchmarks peers|wagon|mesh|packs|simd|summarise|all [options]``

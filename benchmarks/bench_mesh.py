@@ -1,4 +1,4 @@
-"""The fixed-mesh problems of issue 8: ours against numpy, numba and JAX, in one process.
+"""The fixed-mesh benchmark problems: ours against numpy, numba and JAX, in one process.
 
 Problems (RK4, ``dt = "auto"``, nonlinear Hertz, fra-fryba class 4 profiles, static start):
 

@@ -1,4 +1,4 @@
-"""Taichi against its peers on the same problem, in one run (issue 8): ``python -m benchmarks
+"""Taichi against its peers on the same problem, in one run: ``python -m benchmarks
 peers`` from a source checkout, also what ``taichi-rail bench`` runs.
 
 Problem: the flat wagon on discrete masses (6 DOF per realisation), nonlinear Hertz, RK4 at
@@ -381,7 +381,7 @@ def main(argv: list[str] | None = None, prog: str = "python -m benchmarks peers"
     returns the exit code (2 with one line on stderr for a :class:`BenchError`, prefixed
     ``prog`` or the hidden ``--prog``: ``taichi-rail bench`` passes its own name)."""
     p = argparse.ArgumentParser(prog=prog,
-                                description="Taichi vs its peers on the flat wagon (issue 8)")
+                                description="Taichi vs its peers on the flat wagon")
     p.add_argument("--realisations", type=int, default=4096)
     p.add_argument("--steps", type=int, default=4000)
     p.add_argument("--threads", type=int, default=None)

@@ -1,4 +1,4 @@
-"""SIMD across realisations in Taichi on the CPU: a pack of L realisations per lane (issue 8).
+"""SIMD across realisations in Taichi on the CPU: a pack of L realisations per lane.
 
 Standalone experiment (does not touch :mod:`taichi_rail.kernels`). The same flat-wagon RK4
 step (nonlinear Hertz, Catmull-Rom profiles, contact-force reductions) is written once for a

@@ -1,8 +1,9 @@
 """From a campaign case to what the integrators run: the model, the time step, the recording
 window, the per-realisation defect inputs and the track outputs.
 
-Co-moving tracks (rigid, discrete-masses, beam-fd) keep the rules of issue 3: the profile
-starts under the wheels, statistics from ``run.warmup`` to ``run.distance``.
+Co-moving tracks (rigid, discrete-masses, beam-fd) keep their step rules (docs/campaign.md,
+"run"): the profile starts under the wheels, statistics from ``run.warmup`` to
+``run.distance``.
 
 Fixed-mesh tracks (choices written down where the thesis is silent; each rule is a method
 of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only calls them):

@@ -1,6 +1,6 @@
 """Reproduce the numbers of docs/differences.md sections 1, 2, 8 and 9 (thesis Ch. 3 and 7).
 
-Rows (issue 17):
+Rows (docs/differences.md):
 
 1. std of the bridge impact factor, class 181, 60 m/s, FRA (Frýba) class 1, spans 10/35/70 m
    (thesis §7.2.2, Fig 7.3: 0.026 / 0.012 / 0.026 from five profiles per point);
@@ -88,7 +88,7 @@ class HypothesisPSD(TrackPSD):
     ``cycles``: the formula and its band read with Ω in cycles/m: a profile
     ``Σ √(2 G(f_k) Δf) cos(2π f_k x + φ_k)`` has in rad/m the PSD ``G(Ω/2π)/2π`` over
     ``2π × [0.01, π/5]``. ``variance_factor``: 2 is eq 4.13's amplitude ``√(4 G ΔΩ)``.
-    Only for this script (issue 17: a cycles/m generator is not a feature).
+    Only for this script (a cycles/m generator is not a feature of the package).
     """
 
     track_class: int = 1
@@ -717,7 +717,7 @@ def main(argv: list[str] | None = None) -> None:
     """Command line: ``--row N`` (1, 2, 8 or 9; default all), ``--quick``."""
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--row", type=int, choices=sorted(ROWS), action="append",
-                    help="row of issue 17 (repeatable; default: all)")
+                    help="row of docs/differences.md (repeatable; default: all)")
     ap.add_argument("--quick", action="store_true", help="fewer realisations and grid points")
     args = ap.parse_args(argv)
     for row in args.row or sorted(ROWS):

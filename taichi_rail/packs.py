@@ -1,4 +1,4 @@
-"""Packs of realisations: SIMD across realisations on the CPU (issue 8).
+"""Packs of realisations: SIMD across realisations on the CPU.
 
 The ensemble kernel advances a *pack* of ``L`` realisations per parallel lane: every
 per-realisation value is an ``L``-vector and every operation is element-wise over the pack,

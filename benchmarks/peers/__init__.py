@@ -1,4 +1,4 @@
-"""The peers of issue 8: the flat-wagon benchmark written in numpy, numba, JAX and scipy.
+"""The peers: the flat-wagon benchmark written in numpy, numba, JAX and scipy.
 
 Each engine module has ``NAME``, ``unavailable() -> str | None`` (why it cannot run, e.g.
 ``"not installed"``, or ``None``) and ``run(problem, steps)``; :mod:`.problem` holds the

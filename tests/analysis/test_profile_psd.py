@@ -1,4 +1,4 @@
-"""PSD estimate of a level file (issue 15, item 4; analysis/profile_psd.py).
+"""PSD estimate of a level file (analysis/profile_psd.py).
 
 Checked against independent references:
 

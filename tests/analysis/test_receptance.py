@@ -405,7 +405,7 @@ def test_invalid_parameters_rejected() -> None:
 
 @pytest.mark.parametrize("speed", [45.0, 90.0, 300.0])
 def test_steady_moving_load_deflection_against_quadrature(speed: float) -> None:
-    """The moving-load oracle of issue 15 (beam-fd under a constant moving force) checked
+    """The moving-load oracle (beam-fd under a constant moving force) checked
     independently of the residues: w(x) = (P / pi) int_0^inf Re[e^{ikx} / D(k)] dk with
     D(k) = EI k^4 - mu c^2 k^2 - i gamma c k + kappa (D(-k) = conj D(k) at omega = 0), by
     adaptive quadrature to k = 400 lambda (the tail beyond is below 1e-9 of the peak:

@@ -1,4 +1,4 @@
-"""Wheel flats and dipped joints on every track (issue 15 items 6 and 7; docs/campaign.md,
+"""Wheel flats and dipped joints on every track (docs/campaign.md,
 "defect"; docs/model.md §6), through the campaign path (load, plan, realisation inputs, run):
 
 * on the discrete masses the Taichi kernel gives the same impacts as the numpy reference

@@ -1,4 +1,4 @@
-"""Hostile inputs (issue 18): each gives exit code 2 and one line naming the file, key or
+"""Hostile inputs: each gives exit code 2 and one line naming the file, key or
 store, never a traceback. (Store damage behind done flags: test_store_integrity.py.)"""
 
 from __future__ import annotations

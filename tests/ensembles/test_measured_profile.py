@@ -1,4 +1,4 @@
-"""Measured profiles (issue 15, item 3): ``[irregularity] file`` and ``offset``.
+"""Measured profiles: ``[irregularity] file`` and ``offset``.
 
 * A file that samples one cosine ξ = a cos(Ω0 s), ridden by a linear model (flat wagon, linear
   Hertz, discrete masses), gives each wheel the contact-force amplitude |H_P(cΩ0)|·a of the

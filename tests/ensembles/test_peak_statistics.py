@@ -1,4 +1,4 @@
-"""Monte Carlo maxima over 100 m against the order statistics of App. A (issue 3).
+"""Monte Carlo maxima over 100 m against the order statistics of App. A.
 
 The flat wagon of Table 4.2 on discrete masses (linearised Hertz, fra-fryba class 4,
 40 m/s): 2000 realisations, each recorded over exactly 100 m after a 400 m warm-up. The

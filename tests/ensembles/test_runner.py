@@ -232,7 +232,7 @@ def _zhai_case(dt, *, speed="40.0", psd_class=4, size=16):
 
 
 def test_zhai_steps_of_the_issue_repro_are_refused():
-    """Issue 18: Zhai at dt = 4.0e-4 s on this wagon was accepted (84 % of the undamped
+    """Zhai at dt = 4.0e-4 s on this wagon was accepted (84 % of the undamped
     bound) and gave sigma_P = 318 kN with nonlinear Hertz and 0 unstable; the damped bound
     is 3.22e-4 s."""
     for dt, speed in [(4.0e-4, "40.0"), (4.74e-4, "40.0"), (3.5e-4, "100.0")]:

@@ -1,4 +1,4 @@
-"""Store integrity (issue 18): chunk data missing or damaged behind a done flag is found by
+"""Store integrity: chunk data missing or damaged behind a done flag is found by
 its checksum; ``report`` refuses such a store in one line naming the chunk, ``run --resume``
 recomputes exactly the damaged chunks and gives back the uninterrupted store."""
 

@@ -1,4 +1,4 @@
-"""Random fe-discrete supports through the campaign (issue 15 item 5): the keys of
+"""Random fe-discrete supports through the campaign: the keys of
 docs/campaign.md, their own random stream, bit-for-bit identity without variation, chunk
 independence, the rise of the pad force, the fixed start offset, bad inputs."""
 

@@ -150,7 +150,7 @@ except backend.BackendError as e:
     assert "[Taichi]" not in out.stdout  # Taichi's banner goes to stderr
 
 
-# --- the damped stability bound (issue 18: a Zhai step between the damped and the undamped
+# --- the damped stability bound (a Zhai step between the damped and the undamped
 # limit was accepted, and nonlinear runs there gave sigma_P of 318 kN instead of 655 N) ---
 
 @pytest.mark.parametrize(("zeta", "edge"), [(0.0, 2.0), (0.05, 1.81), (0.2, 1.354),

@@ -117,7 +117,7 @@ def _deflection_under_load(speed: float, nodes: int = 201) -> tuple[float, objec
 
 @pytest.mark.parametrize("speed", [45.0, 90.0])
 def test_beam_fd_steady_deflection_matches_the_damped_closed_form(speed):
-    """Acceptance (issue 15): within 2 % of P alpha(0, 0), the damped infinite beam on its
+    """Within 2 % of P alpha(0, 0), the damped infinite beam on its
     Kelvin foundation under a constant moving load (wavenumber integral by residues,
     analysis.receptance; checked against quadrature in tests/analysis). The 2 % allows for
     the finite-difference model: h = 0.1 m gives 0.38 % (45 m/s) and 0.39 % (90 m/s)
@@ -151,7 +151,7 @@ def test_beam_fd_fd_error_converges_as_h_squared():
 
 
 def test_beam_fd_slowly_moving_load_matches_hetenyi():
-    """Acceptance (issue 15): at 1 m/s (speed ratio 0.002) the deflection under the load is
+    """At 1 m/s (speed ratio 0.002) the deflection under the load is
     Hetényi's P lambda / (2 kappa) within 0.5 %: the FD error of h = 0.1 m is 0.37 %
     (measured; docs/model.md §9), the damping lag at 1 m/s 2e-6."""
     w, beam = _deflection_under_load(1.0)

@@ -1,4 +1,4 @@
-"""The moving window on ``fe-discrete`` (issue 5): the mesh follows the vehicle by whole bays.
+"""The moving window on ``fe-discrete``: the mesh follows the vehicle by whole bays.
 
 Checked against two independent things: the numpy reference (same shifts, to round-off) and
 the fixed 42 m model on a segment both can run (same contact force, same sleeper-passing

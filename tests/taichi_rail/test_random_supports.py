@@ -1,6 +1,6 @@
-"""Random fe-discrete supports (issue 15 item 5, docs/model.md §6 "Random supports"): the field
+"""Random fe-discrete supports (docs/model.md §6 "Random supports"): the field
 generator against its formulas, the kernel against the numpy reference with pad factors, and
-hung sleepers on a moving window against the fixed mesh (issue 15 item 6)."""
+hung sleepers on a moving window against the fixed mesh."""
 
 import math
 from dataclasses import replace
@@ -129,7 +129,7 @@ def test_pad_and_ballast_factors_kernel_is_the_reference():
 
 
 def test_hung_sleeper_on_a_moving_window_is_the_fixed_track_one():
-    """Issue 15 item 6: a hung sleeper defined in track coordinates follows the moving
+    """A hung sleeper defined in track coordinates follows the moving
     window. 11.5 m (19 shifts) on the window from 22.5 m with sequence sleeper 45 hung,
     against the fixed 42 m mesh from 15.3 m (12 bays back) with sleeper 45 - 12 = 33 hung,
     same profile: both wheels pass it at 27.3 m (window) = 20.1 m (fixed) after 4.8 m.

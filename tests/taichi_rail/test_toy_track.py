@@ -1,6 +1,6 @@
 """A new track is one module: a toy track registered here, and nowhere else, runs end to end
 (campaign parsing, presets, the frequency-domain prediction, the Monte Carlo run, the store
-and the report) through the generic code (issue 14)."""
+and the report) through the generic code."""
 
 from __future__ import annotations
 
