@@ -240,8 +240,8 @@ def initial_state(model, profiles, support: np.ndarray | None = None) -> Ensembl
     if not model.on_fixed_mesh:
         return EnsembleState.at_rest(model, xi0)
     y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
-    force = np.ascontiguousarray(model.contact_force(model.compression(
-        y, xi0, 0.0, model.position_offset(support))))
+    force = np.ascontiguousarray(model.contact_forces(y, xi0, 0.0,
+                                                      model.position_offset(support)))
     sup = None if support is None else np.ascontiguousarray(support, dtype=np.float64)
     return EnsembleState(y=y, v=np.zeros_like(y), a_prev=np.zeros_like(y), force=force,
                          support=sup)

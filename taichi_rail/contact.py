@@ -70,3 +70,67 @@ class HertzContact:
             ds = static_compression(static_load, self.c_H)
             return static_load + self.stiffness(static_load) * (delta - ds)
         return self.c_H * np.maximum(delta, 0.0) ** 1.5
+
+
+SERIES_ITERATIONS = 8
+"""Newton iterations of :func:`series_hertz_force` (and of the kernel's twin, a fixed number:
+no data-dependent loop). In ``u = sqrt(delta_H)`` the law ``delta = u² + g c_H u³`` depends
+on ``ε = g c_H u`` alone; from ``u0 = sqrt(delta)`` Newton reaches round-off (< 4e-16 of
+``P``) in 5 iterations for ``ε <= 1``, 7 for ``ε <= 5`` and 8 for ``ε <= 10`` (measured,
+tests/taichi_rail/test_interior_flexibility.py). The default ``fe-discrete`` mesh has
+``ε`` = 0.47 at the static load mid-element and 1.0 at ten times it
+(:data:`SERIES_EPSILON_MAX` bounds what a case may reach)."""
+
+SERIES_EPSILON_MAX = 10.0
+"""Largest ``ε = g c_H sqrt(delta_H)`` :data:`SERIES_ITERATIONS` resolve to round-off; a
+case whose ``ε`` at ten times its largest static load exceeds it is refused
+(:func:`check_series`)."""
+
+
+def series_hertz_force(delta: np.ndarray, g: np.ndarray, c_H: float) -> np.ndarray:
+    """Nonlinear Hertz contact in series with a massless compliance ``g`` [m/N].
+
+    ``P = c_H max(delta_H, 0)^1.5`` with the Hertz compression ``delta_H = delta - g P``:
+    Newton on ``h(u) = u² + g c_H u³ - delta = 0`` in ``u = sqrt(delta_H)`` from ``u0 =
+    sqrt(max(delta, 0))``, :data:`SERIES_ITERATIONS` times (``h`` is convex and ``h(u0) >=
+    0``: the iterates decrease monotonically to the root); ``P = c_H u³``, 0 where ``delta
+    <= 0`` (loss of contact).
+
+    Parameters
+    ----------
+    delta: geometric compressions (wheel - rail - irregularity - flat) [m], any shape.
+    g: compliances [m/N], broadcast with ``delta``. c_H: Hertz constant [N/m^1.5].
+
+    Returns
+    -------
+    Contact forces [N], the broadcast shape.
+    """
+    d = np.maximum(np.asarray(delta, dtype=float), 0.0)
+    a = c_H * np.asarray(g, dtype=float)
+    u = np.sqrt(d)
+    for _ in range(SERIES_ITERATIONS):
+        u2 = u * u
+        h = u2 + a * u2 * u - d
+        hp = np.maximum(2.0 * u + 3.0 * a * u2, 1e-300)
+        u = u - h / hp
+    return c_H * u * u * u
+
+
+def series_linear_force(delta: np.ndarray, g: np.ndarray, static_load: np.ndarray,
+                        k_H: np.ndarray, delta_s: np.ndarray) -> np.ndarray:
+    """The linearised law in series with ``g`` [m/N]: ``P = P_s + k_H (delta - g P -
+    delta_s)``, i.e. ``(P_s + k_H (delta - delta_s)) / (1 + g k_H)`` [N]."""
+    return (static_load + k_H * (delta - delta_s)) / (1.0 + g * k_H)
+
+
+def check_series(g_max: float, static_loads: np.ndarray, c_H: float) -> None:
+    """Refuse (``ModelError``) an interior flexibility ``g_max`` [m/N] that takes
+    ``ε = g c_H sqrt(delta_H)`` past :data:`SERIES_EPSILON_MAX` at ten times the largest
+    static load ``static_loads`` [N] (Hertz constant ``c_H`` [N/m^1.5])."""
+    P = 10.0 * float(np.max(static_loads, initial=0.0))
+    eps = g_max * c_H * np.sqrt(static_compression(P, c_H))
+    if eps > SERIES_EPSILON_MAX:
+        raise ModelError("track.interior_flexibility", True,
+                         f"a mesh whose interior flexibility ({g_max:.3g} m/N) keeps g c_H "
+                         f"sqrt(delta_H) <= {SERIES_EPSILON_MAX:g} at ten times the static "
+                         f"load (here {eps:.3g}): refine the mesh")

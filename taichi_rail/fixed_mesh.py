@@ -34,7 +34,12 @@ import scipy.linalg
 from scipy import sparse
 from scipy.sparse import linalg as sparse_linalg
 
-from .contact import static_compression
+from .contact import (
+    check_series,
+    series_hertz_force,
+    series_linear_force,
+    static_compression,
+)
 from .errors import ModelError
 from .initial_state import (
     hertz_force,
@@ -109,7 +114,9 @@ class MeshEnsembleModel:
     leading wheel's track coordinate at ``t = 0`` [m]; ``prescribed`` (moving forces: the
     contact forces are the static loads); ``M_v``, ``K_v`` (vehicle mass and stiffness, for
     the stability bound); ``n_t`` and ``n_w``; ``supports``: the :class:`SupportLayout` of
-    the per-realisation support array (``None``: ballast factors (R, n_s) only).
+    the per-realisation support array (``None``: ballast factors (R, n_s) only). With an
+    interior flexibility (:attr:`FixedMesh.flexibility_coeffs`) the contact law acts on the
+    Hertz compression ``delta - g(x_j) P_j`` (:meth:`contact_forces`).
     """
 
     n_v: int
@@ -170,8 +177,54 @@ class MeshEnsembleModel:
         return self.x_lead0 + self.speed * t + self.wheel_x - offset
 
     def contact_force(self, delta: np.ndarray) -> np.ndarray:
-        """Contact forces [N] for compressions ``delta`` (…, n_w) [m]."""
+        """Contact forces [N] for Hertz compressions ``delta`` (…, n_w) [m] (the plain law;
+        with an interior flexibility see :meth:`contact_forces`)."""
         return hertz_force(self, delta)
+
+    @property
+    def interior_flexibility(self) -> bool:
+        """Whether the mesh's interior flexibility is in series with the Hertz contact
+        (:attr:`FixedMesh.flexibility_coeffs`; never for moving forces)."""
+        return self.mesh.flexibility_coeffs is not None and not self.prescribed
+
+    def local_flexibility(self, t: float = 0.0, offset: float | np.ndarray = 0.0
+                          ) -> np.ndarray:
+        """The interior flexibility ``g`` [m/N] under each wheel at time ``t`` [s], (n_w,)
+        (or (R, n_w) for per-realisation ``offset`` (R, 1)); zeros without one."""
+        if not self.interior_flexibility:
+            return np.zeros(np.shape(self.wheel_positions(t, offset)))
+        return self.mesh.flexibility_at(self.wheel_positions(t, offset))
+
+    def series_force(self, delta: np.ndarray, g: np.ndarray) -> np.ndarray:
+        """Contact forces [N] for geometric compressions ``delta`` (…, n_w) [m] with the
+        compliances ``g`` [m/N] in series with the Hertz springs
+        (:func:`~taichi_rail.contact.series_hertz_force`, or the linearised law's closed form
+        :func:`~taichi_rail.contact.series_linear_force`)."""
+        if self.prescribed:
+            return hertz_force(self, delta)
+        if self.linear:
+            return series_linear_force(delta, g, self.static_loads, self.k_H, self.delta_s)
+        return series_hertz_force(delta, g, self.c_H)
+
+    def contact_forces(self, y: np.ndarray, xi: np.ndarray, t: float = 0.0,
+                       offset: float | np.ndarray = 0.0) -> np.ndarray:
+        """Contact forces (R, n_w) [N] of states (R, n) with irregularity plus wheel
+        defects ``xi`` (R, n_w) [m] at time ``t`` [s]: the law of :meth:`compression`, in
+        series with the interior flexibility where the mesh has one."""
+        delta = self.compression(y, xi, t, offset)
+        if self.interior_flexibility:
+            return self.series_force(delta, self.local_flexibility(t, offset))
+        return self.contact_force(delta)
+
+    def rail_under_wheels(self, y: np.ndarray, P: np.ndarray, t: float = 0.0,
+                          offset: float | np.ndarray = 0.0) -> np.ndarray:
+        """The rail displacement under each wheel (R, n_w) [m] with contact forces ``P``
+        (R, n_w) [N]: :meth:`rail_displacement` plus ``g P`` with an interior flexibility
+        (the recorded ``rail_displacement_max``)."""
+        w = self.rail_displacement(y, t, offset)
+        if self.interior_flexibility:
+            w = w + self.local_flexibility(t, offset) * P
+        return w
 
     def contact_slope(self, delta: np.ndarray) -> np.ndarray:
         """``dP/d delta`` [N/m] (0 for prescribed forces)."""
@@ -281,6 +334,10 @@ def build_mesh_model(system, *, x_lead0: float) -> MeshEnsembleModel:
         W = np.zeros((0, static.size))
         wd = np.full(static.size, -1, dtype=np.int64)
         wx = np.asarray(system.train.wheel_x, dtype=float)
+    if mesh.flexibility_coeffs is not None and not prescribed:
+        xi = np.linspace(0.0, 1.0, 201)
+        g_max = float(np.max(np.polynomial.polynomial.polyval(xi, mesh.flexibility_coeffs)))
+        check_series(g_max, static, c_H)
     return MeshEnsembleModel(
         n_v=nv, n_t=mesh.n_t, n_w=static.size, wheel_dofs=wd.astype(np.int64), A_K=A_K,
         A_C=A_C, g_v=g_v, W=W, M_v=M_v, K_v=K_v, wheel_x=wx.astype(float),
@@ -403,7 +460,8 @@ def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
     Newton problem in the vehicle DOFs and the contact forces. With ``lift_off`` the active
     pads and ballast elements are those of the nominal state (static loads, ``xi = 0``), found
     by an active-set iteration for each distinct support row, so the state of a realisation
-    never depends on the others of its chunk.
+    never depends on the others of its chunk. An interior flexibility ``g`` adds ``diag(g)``
+    to the condensed flexibility ``F`` (the Hertz compression is ``delta - (F + G) P``).
     """
     xi0 = np.atleast_2d(np.asarray(xi0, dtype=float))
     R, nv, m = xi0.shape[0], model.n_v, model.mesh
@@ -437,6 +495,10 @@ def static_equilibrium(model: MeshEnsembleModel, xi0: np.ndarray,
 
         (u_g, T), _, _ = lift_off_active_set(solve, compressions, row, m.lift_off)
         r_g, F = S.T @ u_g, S.T @ T
+        if model.interior_flexibility:  # in series with the Hertz springs: F + diag(g)
+            start = (replace(model, x_lead0=model.x_lead0 + float(full[-1]))
+                     if layout is not None and layout.offsets else model)
+            F = F + np.diag(start.local_flexibility(0.0))
         P, q = _contact_forces(model, xi0[members], r_g, F, tol, max_iter)
         y[members, :nv] = q
         y[members, nv:] = u_g + _rowwise(P[:, None, :], T[None])

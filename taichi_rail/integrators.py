@@ -433,7 +433,9 @@ class Newmark(Integrator):
         and ``contact``, ``ops`` (the :class:`~taichi_rail.implicit.ImplicitOperators`),
         ``compression(y, t)`` (R, n_w) [m], ``law(delta)`` / ``slope(delta)`` [N, N/m],
         ``gradient(t)`` ``d delta / d y`` (n_w, n), ``loads(t)`` the accelerations per
-        newton of each contact force (n, n_w), ``static`` (n_w,) [N] and ``prescribed``."""
+        newton of each contact force (n, n_w), ``static`` (n_w,) [N] and ``prescribed``;
+        optionally ``local(t)`` (n_w,) [m/N], compliances in series with the contact law,
+        added to the diagonal of ``F`` (the law then acts on ``d0 - (F + G) P``)."""
         t, t_next = s * dt, (s + 1) * dt
         a = rhs.accel(y, v, P, t) if s == 0 else a_prev
         ops = rhs.ops
@@ -447,6 +449,9 @@ class Newmark(Integrator):
         else:
             d0 = rhs.compression(ys + ops.c_d * a0, t_next)
             F = -ops.c_d * (rhs.gradient(t_next) @ Z)
+            local = getattr(rhs, "local", None)
+            if local is not None:  # an interior flexibility in series: F + diag(g)
+                F = F + np.diag(local(t_next))
             Pn = self.newton(d0, F, P, rhs.law, rhs.slope, rhs.static)
         an = a0 + Pn @ Z.T
         return ys + ops.c_d * an, vs + ops.c_v * an, an

@@ -25,7 +25,10 @@ def contact_forces(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid,
     (irregularity and wheel flats; the rail under the wheels where they are at ``t``)."""
     if model.prescribed:
         return np.broadcast_to(model.static_loads, (y.shape[0], model.n_w)).copy()
-    return model.contact_force(compressions(model, y, profiles, t, offset))
+    delta = compressions(model, y, profiles, t, offset)
+    if getattr(model, "interior_flexibility", False):  # a fixed mesh's, in series
+        return model.series_force(delta, model.local_flexibility(t, offset))
+    return model.contact_force(delta)
 
 
 def compressions(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid, t: float,
@@ -42,7 +45,9 @@ def implicit_rhs(model: EnsembleModel, integrator: Integrator, profiles: Profile
     """What an implicit integrator's :meth:`~taichi_rail.integrators.Newmark.numpy_step`
     needs besides ``accel`` and ``contact``: the operators, the compressions, the contact
     law and its slope, ``d delta / d y`` (n_w, n) and the accelerations per newton of each
-    contact force (n, n_w), both where the wheels are at ``t``, dense (small cases)."""
+    contact force (n, n_w), both where the wheels are at ``t``, dense (small cases), and
+    ``local(t)``, the interior flexibility under the wheels (n_w,) [m/N] in series with the
+    Hertz springs (``None`` without one)."""
     n, nw = model.n, model.n_w
     zero_xi = np.zeros((n, nw))
 
@@ -55,7 +60,12 @@ def implicit_rhs(model: EnsembleModel, integrator: Integrator, profiles: Profile
         return (model.acceleration(z, z, np.eye(nw), t, None, offset)
                 - model.acceleration(z, z, np.zeros((nw, nw)), t, None, offset)).T
 
-    return dict(ops=operators(model, integrator, dt),
+    local = None
+    if getattr(model, "interior_flexibility", False):
+        def local(t: float) -> np.ndarray:
+            return model.local_flexibility(t, offset)
+
+    return dict(ops=operators(model, integrator, dt), local=local,
                 compression=lambda y, t: compressions(model, y, profiles, t, offset),
                 law=model.contact_force, slope=model.contact_slope, gradient=gradient,
                 loads=loads, static=model.static_loads, prescribed=model.prescribed)
@@ -107,8 +117,10 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
             rhs.__dict__.update(implicit_rhs(model, integ, profiles, dt, off))
         y, v, ap = integ.numpy_step(rhs, s, dt, y, v, ap, P)
         P = force(y, t_next)
-        records.update(s + 1, P, model.static_loads, dt,
-                       model.rail_displacement(y, t_next, off),
+        rail = (model.rail_under_wheels(y, P, t_next, off)
+                if getattr(model, "interior_flexibility", False)
+                else model.rail_displacement(y, t_next, off))
+        records.update(s + 1, P, model.static_loads, dt, rail,
                        model.track_record(y, v, t_next, sc, off))
     state.y[...], state.v[...], state.a_prev[...], state.force[...] = y, v, ap, P
     if sc is not None and sc is not state.support:

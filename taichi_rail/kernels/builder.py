@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..contact import SERIES_ITERATIONS
 from ..initial_state import EnsembleModel
 from ..integrators import Integrator, get_integrator
 from ..packs import check_pack, pack_functions
@@ -159,6 +160,10 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
     splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
     rail, track_accel, track_record, window, shift = hook.built(ti, pk)
+    # the interior flexibility in series with the Hertz contact (a fixed mesh's option;
+    # kernels without it compile exactly the code of before)
+    interior = bool(getattr(hook, "interior_flexibility", False)) and not prescribed
+    local = hook.local_function(ti, pk) if interior else None
     wbay = hook.window_bay
     f64 = ti.f64
     integ = shape.integrator
@@ -250,11 +255,37 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         Pj = splat(wheels.static_load[j])
         if ti.static(not prescribed):
             d = compression(u, t, p, j, wheels, excitation, track, x0, c, inv_dx, xoff)
-            if ti.static(linear):
-                Pj = wheels.static_load[j] + wheels.k_H[j] * (d - wheels.delta_s[j])
+            if ti.static(interior):
+                Pj = series_force(d, local(p, c * t + wheels.x[j] - xoff, track), j, wheels,
+                                  cH)
             else:
-                dd = ti.max(d, 0.0)
-                Pj = cH * dd * vsqrt(dd)
+                if ti.static(linear):
+                    Pj = wheels.static_load[j] + wheels.k_H[j] * (d - wheels.delta_s[j])
+                else:
+                    dd = ti.max(d, 0.0)
+                    Pj = cH * dd * vsqrt(dd)
+        return Pj
+
+    @ti.func
+    def series_force(d, gj, j, wheels: ti.template(), cH):
+        # wheel j's contact force with the compliance gj [m/N] in series with the Hertz
+        # spring (contact.series_hertz_force, series_linear_force: the same operations): the
+        # linearised law in closed form, the nonlinear one by a fixed number of Newton
+        # iterations in u = sqrt(delta_H) (no data-dependent loop)
+        Pj = splat(0.0)
+        if ti.static(linear):
+            Pj = (wheels.static_load[j] + wheels.k_H[j] * (d - wheels.delta_s[j])) / (
+                1.0 + gj * wheels.k_H[j])
+        else:
+            dd = ti.max(d, 0.0)
+            a = cH * gj
+            w = vsqrt(dd)
+            for _ in ti.static(range(SERIES_ITERATIONS)):
+                w2 = w * w
+                h = w2 + a * w2 * w - dd
+                hp = ti.max(2.0 * w + 3.0 * a * w2, 1e-300)
+                w = w - h / hp
+            Pj = cH * w * w * w
         return Pj
 
     @ti.func
@@ -306,7 +337,8 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
     rhs = SimpleNamespace(accel=accel, contact=contact, n_w=nw, prescribed=prescribed)
     if implicit:
-        rhs.__dict__.update(_implicit_rhs(ti, pk, hook, nv, nw, linear, compression, positions))
+        rhs.__dict__.update(_implicit_rhs(ti, pk, hook, nv, nw, linear, compression, positions,
+                                          local))
     integrator_step = integ.taichi_step(ti, pk, n, rhs)
 
     @ti.func
@@ -341,9 +373,15 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
              + ti.select(above == 1.0, ti.select(was == 0.0, 1.0, 0.0), 0.0))
         put4(stats, p, j, ABOVE, above)
-        put4(stats, p, j, RAIL_MAX,
-             ti.max(ld4(stats, p, j, RAIL_MAX),
-                    rail(y, p, j, c * t_next + wx[j] - xoff, track)))
+        if ti.static(interior):  # the rail under the wheel: shape functions plus g P
+            xj = c * t_next + wx[j] - xoff
+            put4(stats, p, j, RAIL_MAX,
+                 ti.max(ld4(stats, p, j, RAIL_MAX),
+                        rail(y, p, j, xj, track) + local(p, xj, track) * Pj))
+        else:
+            put4(stats, p, j, RAIL_MAX,
+                 ti.max(ld4(stats, p, j, RAIL_MAX),
+                        rail(y, p, j, c * t_next + wx[j] - xoff, track)))
 
     @ti.func
     def keep_history(history: ti.template(), P, r, k, l: ti.template()):
@@ -432,11 +470,15 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
 
 def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,
-                  compression: Any, positions: Any) -> dict[str, Any]:
+                  compression: Any, positions: Any, local: Any = None) -> dict[str, Any]:
     """The right-hand-side functions an implicit integrator needs besides ``accel`` and
     ``contact`` (:meth:`taichi_rail.integrators.Newmark.taichi_step`): the vehicle part in
     run-time loops over its DOFs (within each vehicle's block: a train compiles in seconds),
-    the track's from its hook (:meth:`TrackHook.implicit_functions`)."""
+    the track's from its hook (:meth:`TrackHook.implicit_functions`). ``local``: the hook's
+    interior flexibility (``local(r, xj, track)`` [m/N]) in series with the contact, added
+    to the diagonal of the flexibility (``law`` stays the plain Hertz law of the Hertz
+    compression ``delta0 - (F + G) P``), or ``None``."""
+    interior = local is not None
     ld, put, splat, vsqrt = pk.ld, pk.put, pk.splat, pk.vsqrt
     track_effective, track_respond, track_flex = hook.implicit_functions(ti, pk)
     track_accel = hook.built(ti, pk)[1]
@@ -510,7 +552,13 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
                 f = track_flex(j, k, xs, p, model.track, model.implicit)
                 if ti.static(nv > 0):
                     f += model.implicit.vehicle[model.wheels.dof[j], nv + k]
-                put(w, p, j * nw + k, splat(c_d * f))
+                if ti.static(interior):
+                    fjk = splat(c_d * f)
+                    if j == k:
+                        fjk = fjk + local(p, xs[j], model.track)
+                    put(w, p, j * nw + k, fjk)
+                else:
+                    put(w, p, j * nw + k, splat(c_d * f))
 
     @ti.func
     def respond(model: ti.template(), p, t, xoff, w: ti.template(), at, out: ti.template()):

@@ -18,6 +18,11 @@ X_OFFSET, INV_LENGTH, WINDOW_BAY, K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(7)
 [m], 1 without one), then the support elements' pad and ballast stiffness and damping
 [N/m, N s/m, N/m, N s/m]."""
 
+FLEXIBILITY = 7
+"""With an interior flexibility, :attr:`MeshTrackData.constants` has its polynomial's
+coefficients (:attr:`~taichi_rail.tracks.mesh.FixedMesh.flexibility_coeffs`, 7) from this
+entry on (without one the array ends before it)."""
+
 REST, OWN_WEIGHT = range(2)
 """Columns of :attr:`MeshTrackData.dof_values`."""
 
@@ -35,7 +40,8 @@ class MeshTrackData(KernelData):
     shape: element shape functions ``N_k(xi) = sum_q shape[k, q] xi^q`` (4, 4) [-, m].
     moment: the sagging moment ``M(xi) = sum_k (a_k + b_k xi) u_k``, ``(a_k, b_k)`` per row
         (4, 2).
-    constants: the mesh's scalars (7,), entries :data:`X_OFFSET` ... :data:`C_BALLAST`.
+    constants: the mesh's scalars (7,), entries :data:`X_OFFSET` ... :data:`C_BALLAST`; with
+        an interior flexibility (14,), its coefficients from :data:`FLEXIBILITY` on.
     recorded: the supports ``recorded[0] <= s < recorded[1]`` whose forces are recorded.
     element_dofs: the element DOFs (n_e, 4), -1 where constrained.
     support_dofs: per support, its rail and sleeper DOFs (n_s, 2).
@@ -91,6 +97,13 @@ class MeshTrackHook(TrackHook):
         self.key = ("mesh", self.n_v, self.n_t, self.band, self.n_e, self.n_s,
                     self.n_probe, self.width, self.lift_off, model.n_w, self.window_bay > 0,
                     self.window_dofs, self.damped)
+        # the interior flexibility in series with the contact (a kernel of its own; without
+        # it the key and the code are those of before)
+        self.interior_flexibility = bool(getattr(model, "interior_flexibility", False))
+        self.flexibility_terms = (0 if m.flexibility_coeffs is None
+                                  else int(np.size(m.flexibility_coeffs)))
+        if self.interior_flexibility:
+            self.key += (("interior", self.flexibility_terms),)
         layout = getattr(model, "supports", None)
         # random supports (SupportLayout): pad factors from column `sequence` on, and on a
         # moving window the support array shifts with the mesh (the launcher copies it back)
@@ -120,6 +133,10 @@ class MeshTrackHook(TrackHook):
             probe_dofs[k, :len(dofs)] = dofs
             probe_weights[k, :len(w)] = w
         kp, cp, kb, cb = m.support_constants
+        constants = [model.x_lead0 - m.x_start, 1.0 / m.element_length,
+                     m.window_bay if m.window_bay > 0 else 1.0, kp, cp, kb, cb]
+        if self.interior_flexibility:
+            constants += [float(c) for c in m.flexibility_coeffs]
         support = getattr(state, "support", None)
         layout = getattr(model, "supports", None)
         if layout is None:
@@ -138,8 +155,7 @@ class MeshTrackHook(TrackHook):
             cholesky=f64(m.cholesky_band()),
             dof_values=f64(np.column_stack([m.rest_state, m.gravity])),
             shape=f64(m.shape_coeffs), moment=f64(m.moment_coeffs),
-            constants=f64([model.x_lead0 - m.x_start, 1.0 / m.element_length,
-                           m.window_bay if m.window_bay > 0 else 1.0, kp, cp, kb, cb]),
+            constants=f64(constants),
             recorded=i32(m.record_sleepers),
             element_dofs=i32(m.element_dofs), support_dofs=support_dofs,
             probe_dofs=probe_dofs, probe_weights=probe_weights, ballast=ballast)
@@ -369,6 +385,40 @@ class MeshTrackHook(TrackHook):
         self.__dict__.setdefault("_pieces", {})[id(pk)] = (forces, load, solve, locate, weight,
                                                            lanes_locate, lanes_dofs, shape)
         return rail, accel, record, window, shift
+
+    def local_function(self, ti: Any, pk: Any) -> Any:
+        """``local(r, xj, track)``: the interior flexibility ``g`` [m/N] (an ``L``-vector)
+        under a wheel at ``xj`` [m] of pack ``r`` (as :meth:`functions`' ``rail``), 0 off
+        the mesh: Horner's rule on the coefficients in ``track.constants`` (as
+        :meth:`~taichi_rail.tracks.mesh.FixedMesh.flexibility_at`)."""
+        cache = self.__dict__.setdefault("_local", {})
+        if id(pk) in cache:
+            return cache[id(pk)]
+        lanes_, nq = self.offsets, self.flexibility_terms
+        splat = pk.splat
+        self.built(ti, pk)
+        locate, lanes_locate = self._pieces[id(pk)][3], self._pieces[id(pk)][5]
+
+        @ti.func
+        def poly(xi, track: ti.template()):
+            g = xi * 0.0 + track.constants[FLEXIBILITY + nq - 1]
+            for q in ti.static(range(nq - 2, -1, -1)):
+                g = track.constants[FLEXIBILITY + q] + xi * g
+            return g
+
+        @ti.func
+        def local(r, xj, track: ti.template()):
+            g = splat(0.0)
+            if ti.static(lanes_):
+                ev, xi, on = lanes_locate(xj, r, track)
+                g = poly(xi, track) * on
+            else:
+                e, xi, on = locate(xj, track)
+                g = splat(poly(xi, track) * on)
+            return g
+
+        cache[id(pk)] = local
+        return local
 
     def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
         """The implicit step's track functions (:class:`TrackHook`): the forces solved by the

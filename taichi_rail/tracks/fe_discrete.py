@@ -47,8 +47,10 @@ Conventions and choices (written down where the thesis is silent or wrong):
   (docs/model.md §5.4), which miss the force's own in-element deflection (mostly the shear kink,
   ≤ ``P l / 4κGA``: 38 µm, 3.5 % of the static deflection, under 100 kN mid-element with
   0.3 m elements; O(l)). :meth:`FEDiscreteTrack.local_flexibility` gives the exact static
-  correction. The time-domain kernels do not add it (docs/model.md §5.4: the rail displacement from
-  the shape functions, as the thesis); the mesh convergence study measures what it costs.
+  correction. By default (as the thesis) nothing adds it; with ``interior_flexibility`` it
+  is a massless compliance in series with each wheel's Hertz spring everywhere the contact
+  is evaluated (the kernels, the numpy reference, the static state, the bay receptances and
+  the periodic sleeper passing; docs/model.md §5.4).
 * Rail bending moment is sagging-positive (tension in the rail foot, like the Hetényi
   ``M`` of docs/model.md §10): ``M = −E I dθ/dx``.
 * Lift-off (``lift_off = True``, thesis §6.2.2, Dong et al. 1994): a pad carries force only
@@ -77,7 +79,7 @@ from ..support_field import SupportVariability
 from ..supports import lift_off_active_set, support_element_forces
 from ..vehicles import GRAVITY
 from .base import DefectSites, TrackModel, parameter
-from .mesh import FixedMesh, polynomial_coefficients
+from .mesh import FixedMesh, flexibility_coefficients, polynomial_coefficients
 
 MASS_MODELS = ("timoshenko", "eq-6.4")
 """Rail element mass matrices: Φ-dependent consistent (default) or the thesis's eq 6.4."""
@@ -301,6 +303,8 @@ class FEDiscreteTrack(TrackModel):
     record_margin: results are recorded only this far from either rail end [m].
     mass_model: ``"timoshenko"`` or ``"eq-6.4"`` (see the module notes).
     moving_window: the mesh follows the vehicle by whole bays.
+    interior_flexibility: the static flexibility of the loaded element
+    (:meth:`local_flexibility`) in series with each wheel's Hertz contact, in both domains.
     pad_cov, ballast_cov, support_correlation, hung_probability, start_offset: random
     supports, drawn per realisation (:class:`~taichi_rail.support_field.SupportVariability`,
     docs/model.md §6); the defaults give the deterministic track.
@@ -339,6 +343,9 @@ class FEDiscreteTrack(TrackModel):
                                         "(ballast factor 0), per sleeper and realisation")
     start_offset: float | str = parameter(0.0, "m", "the vehicle's start relative to the "
                                           "sleepers, in [0, bay), or 'uniform'")
+    interior_flexibility: bool = parameter(False, "-", "the loaded element's static "
+                                           "interior flexibility in series with the Hertz "
+                                           "contact (docs/model.md §5.4)")
 
     model = "fe-discrete"
     OUTPUTS = ("rail_displacement_max", "pad_force_max", "ballast_force_max",
@@ -368,6 +375,9 @@ class FEDiscreteTrack(TrackModel):
             raise ModelError("track.lift_off", self.lift_off, "true or false")
         if not isinstance(self.moving_window, bool):
             raise ModelError("track.moving_window", self.moving_window, "true or false")
+        if not isinstance(self.interior_flexibility, bool):
+            raise ModelError("track.interior_flexibility", self.interior_flexibility,
+                             "true or false")
         n = self.length / self.bay
         if abs(n - round(n)) > 1e-9 * max(n, 1.0) or round(n) < 2:
             raise ModelError("track.length", self.length,
@@ -597,11 +607,12 @@ class FEDiscreteTrack(TrackModel):
         ``contact_weights(x) · u + local_flexibility(x) · P``: the added term is the
         deflection under the load of the element clamped at both nodes (computed exactly by
         splitting it at ``x`` into two Timoshenko elements). It is 0 on nodes and at most
-        ≈ ``l / (4 κGA) + l³ / (192 EI)`` mid-element (1.0e-9 m/N for 0.3 m elements, i.e.
-        3.5 % of the static deflection under a 100 kN wheel), dominated by the shear kink and
-        O(l). The time-domain kernel may add it as a massless compliance in series with the
-        Hertz spring (the element's own modes lie above the model's band); the thesis does
-        not (docs/model.md §5.4: rail displacement from the shape functions).
+        ≈ ``l / (4 κGA) + l³ / (192 EI)`` mid-element (4.1e-10 m/N for 0.3 m elements,
+        3.7 % of the static point flexibility), dominated by the shear kink and O(l). With
+        ``interior_flexibility`` it is a massless compliance in series with each wheel's
+        Hertz spring (the element's own modes lie above the model's band; a polynomial of
+        degree 6 in the element coordinate, :attr:`FixedMesh.flexibility_coeffs`); the
+        thesis does not add it (docs/model.md §5.4).
 
         Parameters
         ----------
@@ -668,6 +679,10 @@ class FEDiscreteTrack(TrackModel):
         moment = polynomial_coefficients(
             lambda xi: -self.EI * timoshenko_shape_functions(xi, L, p)[3], 1)
         e = np.arange(lay.node_x.size - 1)
+        flex = None
+        if self.interior_flexibility:  # the same for every element of the uniform mesh
+            x0 = float(lay.node_x[lay.node_x.size // 2])
+            flex = flexibility_coefficients(lambda xi: self.local_flexibility(x0 + xi * L))
         lo, hi = self.recording_window
         rec = np.flatnonzero((lay.sleeper_x >= lo) & (lay.sleeper_x <= hi))
         return FixedMesh(
@@ -679,7 +694,8 @@ class FEDiscreteTrack(TrackModel):
             lift_off=bool(self.lift_off),
             record_sleepers=(int(rec[0]), int(rec[-1]) + 1) if rec.size else (0, 0),
             window_bay=float(self.bay) if self.moving_window else 0.0,
-            window_dofs=2 * self.elements_per_bay + 1 if self.moving_window else 0)
+            window_dofs=2 * self.elements_per_bay + 1 if self.moving_window else 0,
+            flexibility_coeffs=flex)
 
     # ------------------------------------------------------------------ forces
     def support_forces(self, u: np.ndarray, udot: np.ndarray | None = None,

@@ -43,6 +43,10 @@ class FixedMesh:
         ``window_bay`` [m] the state moves ``window_dofs`` DOFs towards the start (one bay;
         the DOFs at the far end restart from :meth:`rest_state`, at rest) and the wheels'
         mesh coordinates go back by ``window_bay`` (:func:`window_count`).
+    flexibility_coeffs: ``None``, or the interior flexibility of the loaded element
+        ``g(ξ) = Σ_p flexibility_coeffs[p] ξ^p`` [m/N] (:data:`FLEXIBILITY_DEGREE` + 1,)
+        (the same for every element), in series with each wheel's Hertz contact
+        (docs/model.md §5.4, "interior flexibility"; :meth:`flexibility_at`).
     """
 
     M: np.ndarray
@@ -61,6 +65,7 @@ class FixedMesh:
     probes: tuple[tuple[str, np.ndarray, np.ndarray], ...] = ()
     window_bay: float = 0.0
     window_dofs: int = 0
+    flexibility_coeffs: np.ndarray | None = None
 
     @property
     def n_t(self) -> int:
@@ -143,6 +148,23 @@ class FixedMesh:
         use = on[..., None] & (dofs >= 0)
         return (np.where(use, dofs, 0), np.where(use, N, 0.0), np.where(use, Mw, 0.0))
 
+    def flexibility_at(self, x: np.ndarray) -> np.ndarray:
+        """The interior flexibility ``g`` [m/N] at track coordinates ``x`` [m] (same shape;
+        0 off the mesh and without :attr:`flexibility_coeffs`), by Horner's rule in the
+        element coordinate ``ξ`` (the kernel's order of operations)."""
+        x = np.asarray(x, dtype=float)
+        if self.flexibility_coeffs is None:
+            return np.zeros(x.shape)
+        s = (x - self.x_start) / self.element_length
+        e = np.floor(s)
+        on = (e >= 0) & (e < self.n_e)
+        xi = s - e
+        c = self.flexibility_coeffs
+        g = np.full(x.shape, c[-1])
+        for q in range(c.size - 2, -1, -1):
+            g = c[q] + xi * g
+        return np.where(on, g, 0.0)
+
     def support_forces(self, u: np.ndarray, v: np.ndarray, scale: np.ndarray,
                        pad_scale: np.ndarray | float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Compressive pad and ballast forces (R, n_s) [N] for track states (R, n_t),
@@ -189,6 +211,34 @@ class FixedMesh:
         np.add.at(A, (r, z), -pad)
         np.add.at(A, (z, r), -pad)
         return A
+
+
+FLEXIBILITY_DEGREE = 6
+"""Degree in ``ξ`` of an element's interior flexibility: the Euler element's
+``l³ ξ³ (1 - ξ)³ / (3 EI)`` and the Timoshenko element's (bending and shear) are both
+polynomials of degree 6 (:attr:`FixedMesh.flexibility_coeffs`)."""
+
+
+def flexibility_coefficients(values_at: callable) -> np.ndarray:
+    """Coefficients (:data:`FLEXIBILITY_DEGREE` + 1,) [m/N] of an element's interior
+    flexibility ``values_at(ξ) -> (len(ξ),)`` [m/N], 0 at both nodes, by least squares at
+    25 Chebyshev points of ``(0, 1)`` and exact zeros at ``ξ = 0, 1`` (the fit of the
+    Timoshenko element's ``g`` is exact to 1e-13 of its maximum)."""
+    k = np.arange(25)
+    xi = 0.5 - 0.5 * np.cos(np.pi * (k + 0.5) / k.size)
+    V = xi[:, None] ** np.arange(FLEXIBILITY_DEGREE + 1)
+    # g(0) = 0 and g(1) = 0: no constant term, and the coefficients sum to 0 (eliminate
+    # the last): g = Σ_{p=1..5} c_p (ξ^p - ξ^6)
+    B = V[:, 1:-1] - V[:, -1:]
+    c = np.linalg.lstsq(B, np.asarray(values_at(xi), dtype=float), rcond=None)[0]
+    return np.concatenate([[0.0], c, [-np.sum(c)]])
+
+
+def euler_flexibility_coefficients(EI: float, h: float) -> np.ndarray:
+    """The Euler beam element's interior flexibility ``h³ ξ³ (1 - ξ)³ / (3 EI)`` [m/N]
+    (clamped at both nodes, ``a = ξ h``, ``b = h - a``: ``a³ b³ / (3 EI h³)``) as
+    coefficients (7,) in ``ξ``, for bending stiffness ``EI`` [N m²] and length ``h`` [m]."""
+    return h**3 / (3.0 * EI) * np.array([0.0, 0.0, 0.0, 1.0, -3.0, 3.0, -1.0])
 
 
 def hermite_coefficients(h: float) -> np.ndarray:
