@@ -11,7 +11,9 @@ irregularity of the sleeper-passing harmonic). Coupling with the vehicle is done
 Receptance: ``R(omega; s)[i, j] = S_i(s)ᵀ (K - omega² M + i omega C)⁻¹ S_j(s)`` [m/N], with
 ``M, C, K`` the track's own assembled matrices (:meth:`FEDiscreteTrack.assemble`: rail,
 pads, sleepers and ballast, every support at its nominal value) and ``S_j`` the consistent
-contact vector of wheel ``j`` (the element's shape functions, as the time domain uses). The
+contact vector of wheel ``j`` (the element's shape functions, as the time domain uses);
+with the track's ``interior_flexibility`` the static flexibility ``g`` of the loaded
+element is added to ``R[i, i]`` (in series with the contact, as in the time domain). The
 dynamic stiffness is banded (half-bandwidth 4), so each frequency costs one banded LU with
 all ``n_s · n_w`` contact vectors as right-hand sides.
 
@@ -113,7 +115,18 @@ class BayReceptance:
         for k, w in enumerate(omega):
             X = solve_banded((p, p), Kb - w**2 * Mb + 1j * w * Cb, S, check_finite=False)
             out[k] = np.einsum("nsi,nsj->sij", Sq, X.reshape(Sq.shape))
+        if self.interior is not None:  # in series with each contact: its own point only
+            i = np.arange(n_w)
+            out[:, :, i, i] += self.interior[None]
         return out
+
+    @functools.cached_property
+    def interior(self) -> np.ndarray | None:
+        """The interior flexibility ``g`` [m/N] at each contact point (n_s, n_w), added to
+        the diagonal of ``R`` where the track has ``interior_flexibility`` (else ``None``)."""
+        if not getattr(self.track, "interior_flexibility", False):
+            return None
+        return np.asarray(self.track.local_flexibility(self.points), dtype=float)
 
     def mean(self, omega: np.ndarray) -> np.ndarray:
         """Bay-averaged receptance ``Σ_q w_q R(omega; s_q)`` [m/N], (n_omega, n_w, n_w)."""

@@ -43,6 +43,11 @@ not including, the node over sleeper ``k + 1`` (``2 elements_per_bay + 1`` DOFs)
    ``p_0 = 0``). All harmonics ``|m|, |n| <= N`` are solved together (``P_-n = conj(P_n)``
    holds to round-off).
 
+With the track's ``interior_flexibility`` the contact's own deflection ``g(x_i(t)) P_i(t)``
+in the loaded element (static, in series with the Hertz spring, as in the time domain) is
+added to ``w_i``: with ``ĝ_k`` the Fourier coefficients of the bay-periodic ``g``,
+``A_im,in += ĝ_(m-n) e^{i (m-n) q_0 a_i}`` (:meth:`BlochCell.flexibility_harmonics`).
+
 Nothing is first order: the parametric modulation of the receptance, the load's motion
 (convection, Doppler) and the waves one wheel leaves under the next are all in ``A``. The
 track is the infinite periodic mesh; the time domain's 42 m moving window has free ends
@@ -86,6 +91,7 @@ import numpy as np
 
 from taichi_rail.errors import ModelError
 from taichi_rail.system import LinearSystem
+from taichi_rail.tracks.mesh import flexibility_coefficients
 
 from .passing_harmonics import (
     SLEEPER_PASSING_MAX_FREQUENCY,
@@ -157,6 +163,10 @@ class BlochCell:
     element_length: their length ``l`` [m].
     coeffs: ``(n_e, n_c, 4)``: the contact weight of DOF ``a`` in element ``e`` is
         ``Σ_p coeffs[e, a, p] ξ^p``, ``ξ = (x - element_x[e]) / l``.
+    interior: ``None``, or with the track's ``interior_flexibility`` the static flexibility
+        of the loaded element in each of the bay's ``elements_per_bay`` elements (from the
+        sleeper on), ``g = Σ_p interior[e, p] ξ^p`` [m/N], ``(epb, 7)``
+        (:meth:`flexibility_harmonics`).
     """
 
     bay: float
@@ -164,6 +174,7 @@ class BlochCell:
     element_x: np.ndarray
     element_length: float
     coeffs: np.ndarray
+    interior: np.ndarray | None = None
 
     @classmethod
     def from_track(cls, track) -> BlochCell:
@@ -201,7 +212,12 @@ class BlochCell:
                 on = (loc >= 0) & (loc < nc)
                 vals[q, loc[on]] += w[q, on]
             coeffs[e] = np.linalg.lstsq(V, vals, rcond=None)[0].T
-        return cls(float(track.bay), blocks, ex, float(L), coeffs)
+        interior = None
+        if getattr(track, "interior_flexibility", False):
+            interior = np.stack([flexibility_coefficients(
+                lambda z, left=left: track.local_flexibility(x0 + left + L * z))
+                for left in L * np.arange(track.elements_per_bay)])
+        return cls(float(track.bay), blocks, ex, float(L), coeffs, interior)
 
     @property
     def n_dof(self) -> int:
@@ -222,6 +238,21 @@ class BlochCell:
         for e, left in enumerate(self.element_x):
             out += (L * np.exp(-1j * q * left))[..., None] * (E @ self.coeffs[e].T)
         return out
+
+    def flexibility_harmonics(self, k: np.ndarray) -> np.ndarray:
+        """Fourier coefficients ``ĝ_k = (1/d) ∫_0^d g(x) e^{-i k q_0 x} dx`` [m/N] of the
+        bay-periodic interior flexibility (``x`` from a sleeper) for integers ``k`` (any
+        shape; exact per element: :func:`_exp_moments`); zeros without one."""
+        k = np.asarray(k)
+        if self.interior is None:
+            return np.zeros(k.shape, dtype=complex)
+        q = k * self.q0
+        L = self.element_length
+        E = _exp_moments(q * L, self.interior.shape[1] - 1)
+        out = np.zeros(k.shape, dtype=complex)
+        for e, c in enumerate(self.interior):
+            out += L * np.exp(-1j * q * (e * L)) * (E @ c)
+        return out / self.bay
 
     def dynamic_stiffness(self, kappa: np.ndarray, speed: float) -> np.ndarray:
         """Bloch dynamic stiffness ``D_B(κ)`` at ``ω = c κ``, (n_κ, n_c, n_c)."""
@@ -361,6 +392,14 @@ def passing_operator(cell: BlochCell, speed: float, positions: np.ndarray, harmo
     A = np.empty((nh, nw, nh, nw), dtype=complex)
     A[N:] = top
     A[:N] = np.conj(top[1:][::-1, :, ::-1, :])  # A[-m, :, -n, :] = conj(A[m, :, n, :])
+    if cell.interior is not None:
+        # g(x_i(t)) P_i(t) in series with each contact: the bay-periodic modulation
+        # g(c t + a_i) = Σ_k ĝ_k e^{i k q0 a_i} e^{i k Ω t} takes force harmonic n of wheel i
+        # to deflection harmonic m = n + k of the same wheel
+        k = h[:, None] - h[None, :]
+        gk = cell.flexibility_harmonics(k)
+        for i in range(nw):
+            A[:, i, :, i] += gk * np.exp(1j * k * q0 * a[i])
     return A
 
 
