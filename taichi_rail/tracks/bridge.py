@@ -21,14 +21,19 @@ the maximum static mid-span deflection over all positions of the same axle group
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import linalg, optimize
 
 from ..errors import ModelError, check_positive
 from .base import TrackModel, parameter
-from .mesh import FixedMesh, hermite_coefficients, hermite_element
+from .mesh import (
+    FixedMesh,
+    euler_flexibility_coefficients,
+    hermite_coefficients,
+    hermite_element,
+)
 
 
 @dataclass(frozen=True)
@@ -78,6 +83,9 @@ class BridgeTrack(TrackModel):
     k_pad: float = parameter(4.0e8, "N/m", "rail pad stiffness (with_track)")
     k_ballast: float = parameter(6.32e7, "N/m", "ballast stiffness per sleeper (with_track)")
     m_sleeper: float = parameter(250.0, "kg", "sleeper mass (with_track)")
+    interior_flexibility: bool = parameter(False, "-", "the loaded element's static "
+                                           "interior flexibility in series with the Hertz "
+                                           "contact (docs/model.md §5.5)")
 
     model = "bridge"
     DEFECTS = ("wheel-flat", "dipped-joint")
@@ -102,6 +110,9 @@ class BridgeTrack(TrackModel):
                              "a finite number in [0, 1) [-]")
         if not isinstance(self.with_track, (bool, np.bool_)):
             raise ModelError("track.with_track", self.with_track, "True or False")
+        if not isinstance(self.interior_flexibility, (bool, np.bool_)):
+            raise ModelError("track.interior_flexibility", self.interior_flexibility,
+                             "True or False")
         for key, unit in (("approach", "m"), ("bay", "m"), ("rail_EI", "N m^2"),
                           ("rail_mu", "kg/m"), ("k_pad", "N/m"), ("k_ballast", "N/m"),
                           ("m_sleeper", "kg")):
@@ -200,6 +211,9 @@ class BridgeTrack(TrackModel):
         """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of the bridge for the integrators.
 
         The wheels are on the deck for ``0 <= x < span`` and on rigid approaches elsewhere.
+        With ``interior_flexibility`` the loaded element's static flexibility (the Euler
+        element clamped at both nodes, ``a³ b³ / (3 EI l³)``, of the rail with the track,
+        else of the deck) is in series with each wheel's Hertz contact.
         The bridge state is the live-load response: its own weight is left out (the model
         is linear, so the dead-load deflection only adds a constant). Probes: mid-span
         deflection [m] and mid-span sagging moment [N m]; the rail moment at the wheels is
@@ -208,7 +222,18 @@ class BridgeTrack(TrackModel):
         if self.with_track:
             from .track_on_bridge import track_on_bridge_mesh
 
-            return track_on_bridge_mesh(self)
+            mesh = track_on_bridge_mesh(self)
+            EI = float(self.rail_EI)
+        else:
+            mesh = self._deck_mesh()
+            EI = self.EI
+        if self.interior_flexibility:  # the Euler element clamped at its nodes, in series
+            mesh = replace(mesh, flexibility_coeffs=euler_flexibility_coefficients(
+                EI, mesh.element_length))
+        return mesh
+
+    def _deck_mesh(self) -> FixedMesh:
+        """The deck alone as the wheels' mesh (:meth:`fixed_mesh` without the track)."""
         M, C, K = self.fe_matrices()
         h = self.element_length
         ne = int(self.elements)

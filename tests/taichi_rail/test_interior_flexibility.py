@@ -309,3 +309,49 @@ def test_key_validation():
     assert err.value.key == "track.interior_flexibility"
     assert "1" in str(err.value) and "true or false" in str(err.value)
     assert FEDiscreteTrack.PARAMETERS["interior_flexibility"].value is False
+
+
+# ---------------------------------------------------------------------------- the bridge
+def _simply_supported(x, xl, P, EI, L):
+    """Exact Euler deflection [m] at ``x`` of a simply supported beam (span ``L``) under a
+    point force ``P`` [N] at ``xl`` (Green's function, no package code)."""
+    a, b = (x, xl) if x <= xl else (xl, x)
+    return P * a * (L - b) * (L**2 - a**2 - (L - b) ** 2) / (6.0 * EI * L)
+
+
+@pytest.mark.parametrize("with_track", [False, True])
+def test_bridge_static_and_kernel(with_track):
+    """The bridge's option (an Euler element clamped at its nodes, ``a³b³/(3 EI l³)``):
+    without the track, bogie-ch6 at rest with both wheels inside deck elements (ξ = 0.3
+    and 0.1): the deck deflection under each wheel (shape functions plus ``g P``) equals the
+    exact simply supported beam's under the two static loads (1e-9; Hermite elements are
+    exact at nodes for point loads, and ``g`` is the exact interior part). With the track:
+    kernel against reference for Newmark, nonlinear Hertz, 100 steps on a rough profile
+    (1e-9)."""
+    from taichi_rail.tracks.bridge import BridgeTrack
+
+    track = BridgeTrack(with_track=with_track, interior_flexibility=True)
+    if not with_track:
+        h = track.element_length
+        x_lead0 = 8 * h + 0.3 * h  # leading wheel at ξ = 0.3 of element 8
+        model = fixed_mesh.build_mesh_model(
+            System(vehicle_preset("bogie-ch6"), track, HertzContact(), 40.0), x_lead0=x_lead0)
+        x = model.wheel_positions(0.0)
+        assert np.all((x > 0.0) & (x < track.span))
+        xi0 = np.zeros((1, model.n_w))
+        y = fixed_mesh.static_equilibrium(model, xi0)
+        P = model.contact_forces(y, xi0)
+        np.testing.assert_allclose(P[0], model.static_loads, rtol=1e-9)
+        exact = [sum(_simply_supported(xi, xl, p, track.EI, track.span)
+                     for xl, p in zip(x, model.static_loads, strict=True)) for xi in x]
+        np.testing.assert_allclose(model.rail_under_wheels(y, P)[0], exact, rtol=1e-9)
+        miss = 1.0 - model.rail_displacement(y)[0] / exact  # g P alone: 1e-5 of it
+        assert np.all(miss > 1e-6)
+        assert np.all(model.local_flexibility(0.0) > 0.0)
+        return
+    model = fixed_mesh.build_mesh_model(
+        System(vehicle_preset("bogie-ch6"), track, HertzContact(), 40.0), x_lead0=-2.0)
+    assert model.interior_flexibility
+    dt = 2e-5
+    prof = _profile(2, x0=4.0, n=200)
+    _compare(model, _start(model, prof, 2), prof, 100, dt, "newmark")
