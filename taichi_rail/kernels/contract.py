@@ -248,6 +248,12 @@ class TrackHook:
     of pack ``r`` ([m/N/s²]: a scalar where the wheels' positions are the pack's, an
     ``L``-vector where a hook moves each realisation's wheels by its own start offset).
 
+    A hook may put a compliance in series with each wheel's contact (a fixed mesh's interior
+    flexibility): then ``interior_flexibility`` is true and ``local_function(ti, pk)`` gives
+    ``local(r, xj, track)``, the compliance [m/N] (``L``-vector) under a wheel at ``xj``;
+    the kernel solves the contact law through it, adds it to the implicit step's
+    flexibility and to the recorded rail displacement (``g P``).
+
     The kernel body (integrator stages, contact law, records) is written once and calls only
     these. :class:`~taichi_rail.kernels.banded.BandedTrackHook` serves the co-moving tracks,
     :class:`~taichi_rail.kernels.mesh.MeshTrackHook` the tracks on a fixed mesh.
@@ -256,6 +262,7 @@ class TrackHook:
     n_t: int
     n_ts: int = 1
     window_bay: float = 0.0
+    interior_flexibility: bool = False
     unroll_contact: bool = False
     """Whether the kernel may unroll its wheel loop for a vehicle of few wheels (worth it
     where ``rail`` is cheap; :data:`UNROLL_WHEELS`)."""
