@@ -99,7 +99,11 @@ def _bogie_model(track, x_lead0=11.0, c=40.0):
         System(vehicle_preset("bogie-ch6"), track, HertzContact(), c), x_lead0=x_lead0)
 
 
-def _compare(model, st0, prof, steps, dt, integrator="rk4"):
+def _compare(model, st0, prof, steps, dt, integrator="rk4", floor=0.0):
+    """Kernel and reference from ``st0``: every final state and record within 1e-9 of each
+    column's scale (below). ``floor``: a column that stays below ``floor`` of its array's
+    largest value is held to 1e-9 of ``floor`` times that instead (round-off in a DOF the
+    waves have hardly reached); 0 holds every column to its own scale."""
     R = st0.y.shape[0]
     out = []
     for adv in (kernels.advance, reference.advance):
@@ -119,8 +123,9 @@ def _compare(model, st0, prof, steps, dt, integrator="rk4"):
         # round-off over every DOF, and a DOF that stays 1e-5 of the largest (a hanging
         # sleeper's rotation) sees it at 1e-9 of its own size
         axes = tuple(range(b.ndim - (0 if integrator == "newmark" and k < 2 else 1)))
-        scale = np.maximum(np.max(np.abs(b), axis=axes, keepdims=True), 1e-300)
-        assert np.max(np.abs(a - b) / scale) < 1e-9
+        scale = np.maximum(np.max(np.abs(b), axis=axes, keepdims=True),
+                           max(floor * np.max(np.abs(b)), 1e-300))
+        assert np.max(np.abs(a - b) / scale) < 1e-9, k
     return rk
 
 

@@ -28,7 +28,7 @@ from analysis.bay_average import BayReceptance
 from ensembles.discrete_check import campaign_text
 from ensembles.spec import CampaignError, load_campaign
 from scripts import fe_discrete_mesh_convergence as conv
-from taichi_rail import fixed_mesh, kernels, reference
+from taichi_rail import fixed_mesh, reference
 from taichi_rail.contact import (
     SERIES_ITERATIONS,
     HertzContact,
@@ -44,6 +44,7 @@ from taichi_rail.system import System, assemble
 from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
 from taichi_rail.vehicles import vehicle_preset
 from tests.exact.periodic_timoshenko import point_receptance
+from tests.taichi_rail.test_fe_time_domain import _compare as compare_kernel_with_reference
 
 C_H = 1.0e11
 
@@ -140,31 +141,13 @@ def _profile(R, x0=4.0, n=160, dx=0.05, amplitude=2e-4):
 
 
 def _compare(model, st0, prof, steps, dt, integrator):
-    """Kernel and reference from ``st0``; every final state and record within 1e-9 of
-    each column's scale (the implicit step's states of the whole state's: its solve
-    spreads round-off over every DOF, tests/taichi_rail/test_fe_time_domain.py). A column
-    that stays below 1e-4 of its array's largest value (a DOF the waves have hardly
-    reached: 2e-12 m where the state is 1e-2 m, with the same 1e-20 m differences without
-    the option) is held to 1e-13 of that instead: round-off."""
-    R = st0.y.shape[0]
-    out = []
-    for adv in (kernels.advance, reference.advance):
-        st = EnsembleState(st0.y.copy(), st0.v.copy(), st0.a_prev.copy(), st0.force.copy(),
-                           support=None if st0.support is None else st0.support.copy())
-        rec = Records.empty(R, model.n_w, n_track=model.n_track_stats, histories=R,
-                            n_hist=steps // 5, every=5)
-        adv(model, integrator, st, rec, prof, steps=steps, dt=dt)
-        out.append((st, rec))
-    (sk, rk), (sr, rr) = out
-    for k, (a, b) in enumerate(((sk.y, sr.y), (sk.v, sr.v), (sk.force, sr.force),
-                                (rk.history, rr.history), (rk.track, rr.track),
-                                (rk.stats, rr.stats))):
-        a, b = np.nan_to_num(a), np.nan_to_num(b)
-        axes = tuple(range(b.ndim - (0 if integrator == "newmark" and k < 2 else 1)))
-        scale = np.maximum(np.max(np.abs(b), axis=axes, keepdims=True),
-                           max(1e-4 * np.max(np.abs(b)), 1e-300))
-        assert np.max(np.abs(a - b) / scale) < 1e-9, k
-    return rk
+    """Kernel and reference from ``st0`` (tests/taichi_rail/test_fe_time_domain.py's
+    comparison): every final state and record within 1e-9 of each column's scale (the
+    implicit step's states of the whole state's). A column that stays below 1e-4 of its
+    array's largest value (a DOF the waves have hardly reached: 2e-12 m where the state is
+    1e-2 m, with the same 1e-20 m differences without the option) is held to 1e-13 of that
+    instead: round-off."""
+    return compare_kernel_with_reference(model, st0, prof, steps, dt, integrator, floor=1e-4)
 
 
 def _start(model, prof, R, support=None):
