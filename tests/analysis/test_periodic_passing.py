@@ -185,20 +185,25 @@ def test_truncation_convergence():
     np.testing.assert_allclose(ref, default, rtol=1e-2)
 
 
+def time_domain_and_periodic_rms(case) -> tuple[list[float], list[float]]:
+    """The time domain's sleeper-passing RMS per wheel [N] of the smooth ``case`` (one
+    realisation, seed 16) and the exact periodic prediction's."""
+    from ensembles.runner import run_case
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = run_case(case, 16)
+    new = pp.periodic_sleeper_passing(assemble(case.system), case.system.track)
+    return list(res.summaries["rms"][0]), [w.rms for w in new]
+
+
 def test_against_the_time_domain_smooth_run():
     """40 m/s, one smooth realisation (2 s warm-up, 30 m recorded; 10 s and 60 m change it
     by < 0.01 %): the periodic solution within 0.5 % on both wheels (measured -0.09 % front,
     -0.12 % rear), where the first-order model is 3 % and 15 % off."""
-    from ensembles.runner import run_case
-
     case = _case(40.0)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = run_case(case, 16)
-    td = res.summaries["rms"][0]
-    lin = assemble(case.system)
-    new = pp.periodic_sleeper_passing(lin, case.system.track)
-    first = sleeper_passing(lin, case.system.track)
+    td, new = time_domain_and_periodic_rms(case)
+    first = sleeper_passing(assemble(case.system), case.system.track)
     for j in range(2):
-        assert new[j].rms == pytest.approx(td[j], rel=5e-3)
+        assert new[j] == pytest.approx(td[j], rel=5e-3)
     assert first[1].rms / td[1] - 1.0 > 0.1

@@ -43,6 +43,7 @@ from taichi_rail.records import RAIL_MAX, Records
 from taichi_rail.system import System, assemble
 from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
 from taichi_rail.vehicles import vehicle_preset
+from tests.analysis.test_periodic_passing import time_domain_and_periodic_rms
 from tests.exact.periodic_timoshenko import point_receptance
 from tests.taichi_rail.test_fe_time_domain import _compare as compare_kernel_with_reference
 
@@ -261,20 +262,12 @@ def test_periodic_passing_against_the_time_domain_smooth_run():
     2 kHz truncation; with harmonics to 6 kHz -0.13 %, -0.18 %: ``g`` has kinks at the
     nodes, so its harmonics decay only as k⁻²). The option halves the sleeper-passing
     RMS on the default mesh (5355 -> 2778 N front)."""
-    from ensembles.runner import run_case
-
-    case = _smooth_case(40.0, True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        res = run_case(case, 16)
-    td = res.summaries["rms"][0]
-    lin = assemble(case.system)
-    new = pp.periodic_sleeper_passing(lin, case.system.track)
+    td, new = time_domain_and_periodic_rms(_smooth_case(40.0, True))
     for j in range(2):
-        assert new[j].rms == pytest.approx(td[j], rel=1e-2)
+        assert new[j] == pytest.approx(td[j], rel=1e-2)
     plain = pp.periodic_sleeper_passing(assemble(_smooth_case(40.0, False).system),
                                         _smooth_case(40.0, False).system.track)
-    assert plain[0].rms > 1.5 * new[0].rms
+    assert plain[0].rms > 1.5 * new[0]
 
 
 # ---------------------------------------------------------------------------- the key
