@@ -44,6 +44,7 @@ preset = "bogie-ch6"
 [track]
 model = "fe-discrete"
 moving_window = true
+{track_keys}
 
 [contact]
 model = "hertz-linear"
@@ -70,12 +71,16 @@ started by the static initial state decays by e⁻¹⁰ in amplitude over it."""
 
 def campaign_text(speed: float, record: float, size: int, *, smooth: bool = False,
                   dt: float | None = None, seed: int = 16,
-                  warmup_time: float = WARMUP_TIME, chunk: int | None = None) -> str:
+                  warmup_time: float = WARMUP_TIME, chunk: int | None = None,
+                  track: dict[str, object] | None = None) -> str:
     """The campaign of one run of the check: ``speed`` [m/s], ``record`` [m] recorded after
     a warm-up of ``warmup_time`` [s], ``size`` realisations, smooth rail if ``smooth``, the
-    time step ``dt`` [s] (``"auto"`` if ``None``)."""
+    time step ``dt`` [s] (``"auto"`` if ``None``), more ``track`` keys (e.g. the mesh:
+    ``taichi_rail.tracks.THESIS_MESH``; booleans, integers and floats)."""
     warmup = warmup_time * speed
-    return CAMPAIGN.format(
+    keys = "\n".join(f"{k} = {str(v).lower() if isinstance(v, bool) else repr(v)}"
+                     for k, v in (track or {}).items())
+    return CAMPAIGN.format(track_keys=keys,
         seed=seed, psd="none" if smooth else "fra-fryba",
         track_class="" if smooth else "track_class = 4", speed=float(speed),
         distance=float(warmup + record), warmup=float(warmup),

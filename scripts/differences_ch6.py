@@ -14,6 +14,11 @@ Usage::
 ``--quick`` runs the short versions used by tests/docs/test_differences_ch6.py. All
 quantities are SI (N, m, s); "x P_s" is a force over the static wheel load
 P_s = 149.0345 kN (docs/model.md §4).
+
+The project runs on the thesis mesh (:data:`THESIS_MESH`: 2 elements per bay, no interior
+flexibility), the mesh the own model assembles, so that the two solve the same equations;
+the keys ``*_shipped`` run the project's default mesh (4 elements per bay with the interior
+flexibility, docs/model.md §5.4), the numbers a user gets.
 """
 
 from __future__ import annotations
@@ -40,17 +45,22 @@ SINGLE_WHEEL = {"preset": "coach-2dof", "m_b": 3000.0, "m_w": M_WHEEL, "k_b": K_
                 "c_b": C_PRIMARY, "static_load": P_S}
 HUNG_1 = {"kind": "hung-sleeper", "sleepers": [35]}  # x = 21.3 m
 HUNG_2 = {"kind": "hung-sleeper", "sleepers": [35, 36]}  # 21.3 and 21.9 m
+THESIS_MESH = {"elements_per_bay": 2, "interior_flexibility": False}
+"""The thesis's (and the own model's) mesh: 0.3 m elements, nothing between the nodes."""
+SHIPPED: dict = {}
+"""The project's default mesh (no override)."""
 
 
 # ----------------------------------------------------------------------------- project
 def project_run(*, vehicle: dict | None = None, track: dict | None = None,
                 contact: dict | None = None, defect: dict | None = None, speed: float = 40.0,
                 distance: float = 11.0, warmup: float = 7.0, size: int = 1,
-                run: dict | None = None, plan_hook=None):
+                run: dict | None = None, plan_hook=None, mesh: dict = THESIS_MESH):
     """One case of the project (campaign path); returns ``(CaseResult, CasePlan)``.
 
     Defaults are those of ensembles/campaigns/ch6_*.toml: bogie-ch6, fe-discrete (Table 6.1),
-    Hertz c_H = 1e11 N/m^1.5, smooth rail, warmup 7 m, the default (implicit) integrator.
+    Hertz c_H = 1e11 N/m^1.5, smooth rail, warmup 7 m, the default (implicit) integrator,
+    on ``mesh`` (track keys under ``track``'s; :data:`THESIS_MESH` unless told).
     speed [m/s], distance and warmup [m]; the histories are kept at every step.
     """
     from ensembles.api import load_campaign
@@ -59,7 +69,7 @@ def project_run(*, vehicle: dict | None = None, track: dict | None = None,
 
     raw = {"campaign": {"name": "differences-ch6", "seed": 6},
            "vehicle": vehicle or {"preset": "bogie-ch6"},
-           "track": {"model": "fe-discrete", **(track or {})},
+           "track": {"model": "fe-discrete", **mesh, **(track or {})},
            "contact": {"model": "hertz", "c_H": C_HERTZ, **(contact or {})},
            "irregularity": {"psd": "none"},
            "run": {"speed": speed, "distance": distance, "warmup": warmup, **(run or {})},
@@ -285,6 +295,9 @@ def row3(quick: bool = False) -> dict:
     _say(out, "independent_pad_phase0", pad / 1e3, "own model pad peak [kN]")
     if quick:
         return out
+    r, _ = project_run(defect={**FLAT, "phase": 0.0}, mesh=SHIPPED)
+    _say(out, "project_phase0_shipped", _pmax(r, 0),
+         f"project, default mesh; pad {r.outputs['pad_force_max'][0] / 1e3:.1f} kN")
     for epb, mass in ((4, "consistent"), (2, "lumped"), (4, "lumped")):
         h, pad = wheel_on_track(track_matrices(epb, 42.0, mass), speed=40.0, x0=x0,
                                 x_end=18.8, dt=dt, x_flat=18.3, pad_sleeper=30)
@@ -305,11 +318,12 @@ def row3(quick: bool = False) -> dict:
     return out
 
 
-@functools.lru_cache(maxsize=2)
-def grid_run(size: int = 6):
+@functools.lru_cache(maxsize=4)
+def grid_run(size: int = 6, shipped: bool = False):
     """Project, 40 m/s, phase = "grid" of ``size`` (first contact r 0.6/size m past
-    sleeper 30)."""
-    return project_run(defect={**FLAT, "phase": "grid"}, size=size)
+    sleeper 30), on the thesis mesh or (``shipped``) the default one."""
+    return project_run(defect={**FLAT, "phase": "grid"}, size=size,
+                       mesh=SHIPPED if shipped else THESIS_MESH)
 
 
 def row4(quick: bool = False) -> dict:
@@ -338,6 +352,12 @@ def row4(quick: bool = False) -> dict:
         _say(out, f"independent_phase_{ph:.2f}", h[:, 1].max() / P_S, "own model")
     if quick:
         return out
+    rs, _ = grid_run(size, shipped=True)
+    shipped = rs.summaries["max"][:, 0] / P_S
+    for r in range(size):
+        _say(out, f"shipped_phase_{phases[r]:.2f}", float(shipped[r]), "project, default mesh")
+    _say(out, "phase_of_max_shipped", float(phases[np.argmax(shipped)]), "default mesh")
+    _say(out, "phase_of_min_shipped", float(phases[np.argmin(shipped)]), "default mesh")
 
     def whole_run(p):  # record to the end: six consecutive impacts, as the thesis did
         from dataclasses import replace
@@ -380,6 +400,8 @@ def row5(quick: bool = False) -> dict:
     _say(out, "project_4x_min", _pmin(r), "x P_s")
     if quick:
         return out
+    r, _ = project_run(track={"k_ballast": 4 * K_BALLAST}, mesh=SHIPPED)
+    _say(out, "project_4x_max_shipped", _pmax(r), f"x P_s, default mesh; min {_pmin(r):.3f}")
     for key, kw in {"project_4x_cb2": {"track": {"k_ballast": 4 * K_BALLAST,
                                                  "c_ballast": 2 * C_BALLAST}},
                     "project_4x_cb4": {"track": {"k_ballast": 4 * K_BALLAST,
@@ -452,6 +474,15 @@ def row6(quick: bool = False) -> dict:
     _say(out, "project_bogie_40_hung_epb4", _pmax(r), "")
     r, _ = project_run(speed=40.0, distance=15.0, defect=HUNG_1, track={"lift_off": True})
     _say(out, "project_bogie_40_hung_liftoff", _pmax(r), "")
+    for v in (20.0, 40.0, 60.0):
+        for key, kw in (("steady", {}), ("hung", {"defect": HUNG_1})):
+            r, _ = project_run(speed=v, distance=15.0, mesh=SHIPPED, **kw)
+            _say(out, f"project_bogie_{v:g}_{key}_shipped", _pmax(r),
+                 f"default mesh; lead {_pmax(r, 0):.3f}; rail moment "
+                 f"{r.outputs['rail_moment_max'][0] / 1e3:.1f} kN m")
+    r, _ = project_run(vehicle=SINGLE_WHEEL, speed=40.0, distance=15.0, defect=HUNG_1,
+                       mesh=SHIPPED)
+    _say(out, "project_single_40_hung_shipped", _pmax(r), "default mesh, single wheel")
     return out
 
 
@@ -489,6 +520,14 @@ def row7(quick: bool = False) -> dict:
     r, _ = project_run(speed=40.0, distance=15.0, defect=HUNG_2)
     _say(out, "project_40_two_hung_moment", r.outputs["rail_moment_max"][0] / 1e3,
          "kN m (thesis 177 MPa = 55.8 kN m)")
+    for key, kw in (("steady", {}), ("two_hung", {"defect": HUNG_2})):
+        r, _ = project_run(speed=60.0, distance=15.0, mesh=SHIPPED, **kw)
+        _say(out, f"project_60_{key}_rail_shipped", r.outputs["rail_displacement_max"][0] * 1e3,
+             f"mm, default mesh; moment {r.outputs['rail_moment_max'][0] / 1e3:.1f} kN m; "
+             f"P max {_pmax(r):.3f} x P_s")
+    r, _ = project_run(speed=40.0, distance=15.0, defect=HUNG_2, mesh=SHIPPED)
+    _say(out, "project_40_two_hung_moment_shipped", r.outputs["rail_moment_max"][0] / 1e3,
+         "kN m, default mesh")
     return out
 
 

@@ -17,8 +17,8 @@ Cases:
   minimum and range, front wheel [N];
 * ``ch6_dipped_joint.toml``: the thesis case (apex mid-bay at 21.0 m) at 40 m/s: contact-force
   peak [N];
-* ``ch7_track_on_bridge.toml``: smooth rail at 40 m/s: impact factor [-] (the bridge's rail
-  mesh is fixed at half a bay: other ``elements_per_bay`` are recorded with the refusal);
+* ``ch7_track_on_bridge.toml``: smooth rail at 40 m/s: the impact factors of the mid-span
+  deflection and moment [-], the contact-force peak [N] and σ_P of each wheel [N];
 * ``ch6_random_profile.toml``: 40 m/s, ``--realisations`` realisations: σ_P with its 95 % CI,
   the smooth twin's sleeper-passing RMS, the predicted total σ_P and the random part (the
   Monte Carlo's with its CI, the predicted), front wheel [N].
@@ -70,14 +70,10 @@ def _load(file: str, overrides: dict[str, Any], size: int = 1) -> dict[str, Any]
     return d
 
 
-def _mesh_overrides(mesh: tuple[int, bool], bridge: bool = False) -> dict[str, Any]:
-    """The track keys of ``mesh``; on the bridge ``elements_per_bay`` only where it is not the
-    fixed half-bay rail mesh (so that the campaign's own validation decides)."""
+def _mesh_overrides(mesh: tuple[int, bool]) -> dict[str, Any]:
+    """The track keys of ``mesh`` (``fe-discrete`` and the bridge's rail alike)."""
     elements, flag = mesh
-    out: dict[str, Any] = {"track.interior_flexibility": flag}
-    if not bridge or elements != 2:
-        out["track.elements_per_bay"] = elements
-    return out
+    return {"track.interior_flexibility": flag, "track.elements_per_bay": elements}
 
 
 def _front(ds: Any, name: str) -> float:
@@ -109,8 +105,15 @@ def dipped(ds: Any) -> dict[str, float]:
 
 
 def bridge(ds: Any) -> dict[str, float]:
-    """Track on the bridge: impact factor [-]."""
-    return {"impact factor [-]": _front(ds, "output_impact_factor_mean")}
+    """Track on the bridge: the impact factors of deflection and moment [-], the
+    contact-force peak [N] and σ_P of every wheel [N]."""
+    out = {"impact factor [-]": _front(ds, "output_impact_factor_mean"),
+           "impact factor of the moment [-]": _front(ds, "output_impact_factor_moment_mean"),
+           "contact-force peak [N]": _front(ds, "output_contact_force_peak_max")}
+    sigma = ds["std_estimate"].isel(case=0).values
+    for j, value in enumerate(sigma):
+        out[f"σ_P wheel {j} [N]"] = float(value)
+    return out
 
 
 def random_profile(ds: Any) -> dict[str, float]:
@@ -127,20 +130,20 @@ def random_profile(ds: Any) -> dict[str, float]:
             "predicted random part front [N]": _front(ds, "predicted_sigma_P_random")}
 
 
-def cases(realisations: int) -> list[tuple[str, str, dict[str, Any], int, bool,
+def cases(realisations: int) -> list[tuple[str, str, dict[str, Any], int,
                                            Callable[[Any], dict[str, float]]]]:
-    """``(label, file, overrides, size, is_bridge, extractor)`` per campaign, cheap first."""
+    """``(label, file, overrides, size, extractor)`` per campaign, cheap first."""
     return [
         ("hung sleeper [35], 40 m/s", "ch6_hung_sleeper.toml",
-         {"defect.sleepers": [35], "run.speed": 40.0}, 1, False, hung),
+         {"defect.sleepers": [35], "run.speed": 40.0}, 1, hung),
         ("ballast 4x, 40 m/s", "ch6_ballast_stiffness.toml",
-         {"track.k_ballast": 1.864e8, "run.speed": 40.0}, 1, False, ballast),
+         {"track.k_ballast": 1.864e8, "run.speed": 40.0}, 1, ballast),
         ("dipped joint apex 21.0 m, 40 m/s", "ch6_dipped_joint.toml",
-         {"defect.position": 21.0, "run.speed": 40.0}, 1, False, dipped),
+         {"defect.position": 21.0, "run.speed": 40.0}, 1, dipped),
         ("track on bridge, smooth, 40 m/s", "ch7_track_on_bridge.toml",
-         {"run.speed": 40.0, "irregularity.psd": "none"}, 1, True, bridge),
+         {"run.speed": 40.0, "irregularity.psd": "none"}, 1, bridge),
         (f"random profile class 4, 40 m/s, {realisations} realisations",
-         "ch6_random_profile.toml", {"run.speed": 40.0}, realisations, False, random_profile),
+         "ch6_random_profile.toml", {"run.speed": 40.0}, realisations, random_profile),
     ]
 
 
@@ -234,14 +237,14 @@ def main(argv: list[str] | None = None) -> None:
     if JSON_OUT.is_file():  # keep earlier campaigns of a run with --only
         results = json.loads(JSON_OUT.read_text()).get("results", {})
     with tempfile.TemporaryDirectory() as tmp:
-        for label, file, overrides, size, is_bridge, extract in cases(args.realisations):
+        for label, file, overrides, size, extract in cases(args.realisations):
             if args.only and label.split()[0] not in args.only:
                 continue
             per_mesh: dict[str, Any] = {}
             results[label] = per_mesh
             for mesh in meshes:
                 name = _mesh_name(mesh)
-                d = _load(file, {**overrides, **_mesh_overrides(mesh, is_bridge)}, size)
+                d = _load(file, {**overrides, **_mesh_overrides(mesh)}, size)
                 out = Path(tmp) / f"{file[:-5]}_{mesh[0]}_{int(mesh[1])}.zarr"
                 t0 = time.perf_counter()
                 try:

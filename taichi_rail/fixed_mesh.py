@@ -390,11 +390,14 @@ def damped_spectral_radius(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> float
 
 
 def linearised_matrices(model: MeshEnsembleModel, positions: np.ndarray,
-                        hertz_factor: float = 1.0
+                        hertz_factor: float = 1.0, series: bool = False
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``M, C, K`` (n, n) of vehicle and track linearised about the static load with the
     wheels at mesh coordinates ``positions`` (n_w,) [m]: every support element active with
-    its spring and damper, Hertz springs ``hertz_factor * k_H`` (none for moving forces)."""
+    its spring and damper, Hertz springs ``k = hertz_factor * k_H`` (none for moving
+    forces). With ``series`` and an interior flexibility ``g`` under a wheel, that wheel's
+    spring is ``k / (1 + g k)``, the two in series (the contact the model integrates); the
+    stability bound leaves it out (the stiffer spring is the safe side)."""
     m = model.mesh
     nv, nt = model.n_v, model.n_t
     n = nv + nt
@@ -404,11 +407,14 @@ def linearised_matrices(model: MeshEnsembleModel, positions: np.ndarray,
     K[:nv, :nv], K[nv:, nv:] = model.K_v, m.support_stiffness(np.ones(m.n_s))
     if not model.prescribed:
         dofs, N, _ = m.weights_at(positions)
+        k = hertz_factor * np.asarray(model.k_H, dtype=float)
+        if series and model.interior_flexibility:
+            k = k / (1.0 + m.flexibility_at(positions) * k)
         for j in range(model.n_w):
             e = np.zeros(n)
             e[model.wheel_dofs[j]] = 1.0
             np.add.at(e, nv + dofs[j], -N[j])
-            K += hertz_factor * model.k_H[j] * np.outer(e, e)
+            K += k[j] * np.outer(e, e)
     return M, C, K
 
 

@@ -7,7 +7,7 @@ from .base import TrackMatrices, TrackModel, TrackParameter, receptance_from_mat
 from .beam_fd import BeamFDTrack
 from .bridge import BridgeTrack
 from .discrete_masses import DiscreteMassTrack
-from .fe_discrete import FEDiscreteTrack
+from .fe_discrete import THESIS_MESH, FEDiscreteTrack
 from .rigid import RigidTrack
 
 TRACK_MODELS: dict[str, type[TrackModel]] = {
@@ -47,7 +47,7 @@ def make_track(model: str, **parameters) -> TrackModel:
     return track_class(model).from_parameters(**parameters)
 
 
-__all__ = ["TRACK_MODELS", "BeamFDTrack", "BridgeTrack", "DiscreteMassTrack",
+__all__ = ["THESIS_MESH", "TRACK_MODELS", "BeamFDTrack", "BridgeTrack", "DiscreteMassTrack",
            "FEDiscreteTrack", "RigidTrack", "TrackMatrices",
            "TrackModel", "TrackParameter", "check_defects", "make_track",
            "receptance_from_matrices", "track_class"]

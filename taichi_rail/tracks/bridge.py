@@ -67,6 +67,7 @@ class BridgeTrack(TrackModel):
     approach, bay: rail length past each abutment [m] (9.2), sleeper spacing [m] (0.6).
     rail_EI [N m²], rail_mu [kg/m]: the rail (Table 6.1: 2.07e11 × 2.35e-5, 56).
     k_pad, k_ballast [N/m], m_sleeper [kg]: 4.0e8, 6.32e7, 250 (undamped, §7.4).
+    elements_per_bay: rail elements per bay [-] (even; 2 is the thesis's half-bay mesh).
     """
 
     span: float = parameter(10.0, "m", "bridge span (simply supported)")
@@ -83,9 +84,11 @@ class BridgeTrack(TrackModel):
     k_pad: float = parameter(4.0e8, "N/m", "rail pad stiffness (with_track)")
     k_ballast: float = parameter(6.32e7, "N/m", "ballast stiffness per sleeper (with_track)")
     m_sleeper: float = parameter(250.0, "kg", "sleeper mass (with_track)")
-    interior_flexibility: bool = parameter(False, "-", "the loaded element's static "
+    elements_per_bay: int = parameter(2, "-", "rail elements per sleeper bay, even "
+                                      "(with_track)")
+    interior_flexibility: bool = parameter(True, "-", "the loaded element's static "
                                            "interior flexibility in series with the Hertz "
-                                           "contact (docs/model.md §5.5)")
+                                           "contact (docs/model.md §5.5; the thesis: false)")
 
     model = "bridge"
     DEFECTS = ("wheel-flat", "dipped-joint")
@@ -113,6 +116,11 @@ class BridgeTrack(TrackModel):
         if not isinstance(self.interior_flexibility, (bool, np.bool_)):
             raise ModelError("track.interior_flexibility", self.interior_flexibility,
                              "True or False")
+        epb = self.elements_per_bay
+        if (isinstance(epb, bool) or not isinstance(epb, (int, np.integer)) or epb < 2
+                or epb % 2):
+            raise ModelError("track.elements_per_bay", epb,
+                             "an even integer >= 2 (a rail node over every sleeper)")
         for key, unit in (("approach", "m"), ("bay", "m"), ("rail_EI", "N m^2"),
                           ("rail_mu", "kg/m"), ("k_pad", "N/m"), ("k_ballast", "N/m"),
                           ("m_sleeper", "kg")):

@@ -38,17 +38,19 @@ Conventions and choices (written down where the thesis is silent or wrong):
   mid-bay (``length / bay`` sleepers; the default 42 m track has 70). Each sleeper coincides
   with a rail node (thesis §6.2.1 assumption 4). Between sleepers there are
   ``elements_per_bay`` equal elements; each ``bay / 2`` overhang has ``ceil(epb / 2)`` equal
-  elements, so an even ``elements_per_bay`` gives a uniform mesh of ``bay / epb`` (default 2).
+  elements, so an even ``elements_per_bay`` gives a uniform mesh of ``bay / epb`` (default 4:
+  0.15 m elements; the thesis's is 2).
 * DOF order runs along the track: ``w_j, θ_j`` of rail node ``j``, followed by the sleeper
   DOF when node ``j`` is above a sleeper. This keeps the matrices banded: half-bandwidth 4
   (rail alone: 3); see :attr:`FEAssembly.half_bandwidth` and :meth:`FEAssembly.banded`.
-  Matrices are returned dense (numpy, ``(n, n)``); 352 DOFs for the default track.
+  Matrices are returned dense (numpy, ``(n, n)``); 632 DOFs for the default track (352 with
+  the thesis's 2 elements per bay).
 * Between nodes the rail deflection under a point force comes from the shape functions
   (docs/model.md §5.4), which miss the force's own in-element deflection (mostly the shear kink,
   ≤ ``P l / 4κGA``: 38 µm, 3.5 % of the static deflection, under 100 kN mid-element with
   0.3 m elements; O(l)). :meth:`FEDiscreteTrack.local_flexibility` gives the exact static
-  correction. By default (as the thesis) nothing adds it; with ``interior_flexibility`` it
-  is a massless compliance in series with each wheel's Hertz spring everywhere the contact
+  correction. By default (``interior_flexibility = True``; the thesis has none) it is a
+  massless compliance in series with each wheel's Hertz spring everywhere the contact
   is evaluated (the kernels, the numpy reference, the static state, the bay receptances and
   the periodic sleeper passing; docs/model.md §5.4).
 * Rail bending moment is sagging-positive (tension in the rail foot, like the Hetényi
@@ -80,6 +82,11 @@ from ..supports import lift_off_active_set, support_element_forces
 from ..vehicles import GRAVITY
 from .base import DefectSites, TrackModel, parameter
 from .mesh import FixedMesh, flexibility_coefficients, polynomial_coefficients
+
+THESIS_MESH: dict[str, object] = {"elements_per_bay": 2, "interior_flexibility": False}
+"""The thesis's mesh (Ch. 6: two elements of half a bay, nothing between the nodes), as
+track keys: ``FEDiscreteTrack(**THESIS_MESH)`` reproduces its figures; the default mesh is
+converged instead (docs/model.md §5.4)."""
 
 MASS_MODELS = ("timoshenko", "eq-6.4")
 """Rail element mass matrices: Φ-dependent consistent (default) or the thesis's eq 6.4."""
@@ -260,7 +267,9 @@ class StaticResponse:
     Attributes
     ----------
     u: all DOFs [m, rad], ``(n,)``. rail_deflection: rail ``w`` at every node [m],
-    ``(n_nodes,)``. deflection_at_loads: rail ``w`` under each load [m], ``(n_loads,)``.
+    ``(n_nodes,)``. deflection_at_loads: rail ``w`` under each load [m], ``(n_loads,)``
+    (with ``interior_flexibility`` the shape functions' plus the load's own in-element
+    deflection ``local_flexibility(x) · P``, exact in statics; else the shape functions').
     moment_at_loads: sagging rail bending moment under each load [N m], ``(n_loads,)``.
     pad_forces, ballast_forces: compressive element forces per sleeper [N], ``(n_sleepers,)``.
     assembly: the matrices and maps used (with lift-off: the final active set).
@@ -317,7 +326,8 @@ class FEDiscreteTrack(TrackModel):
     c_ballast: float = parameter(4.0e4, "N s/m", "ballast damping per sleeper")
     bay: float = parameter(0.6, "m", "sleeper spacing")
     length: float = parameter(42.0, "m", "rail length (whole number of bays)")
-    elements_per_bay: int = parameter(2, "-", "Timoshenko elements per sleeper bay")
+    elements_per_bay: int = parameter(4, "-", "Timoshenko elements per sleeper bay (the "
+                                       "thesis mesh: 2)")
     lift_off: bool = parameter(False, "-", "pads and ballast carry no tension")
     E: float = parameter(2.07e11, "N/m^2", "rail Young's modulus")
     G: float = parameter(81.0e9, "N/m^2", "rail shear modulus")
@@ -343,9 +353,9 @@ class FEDiscreteTrack(TrackModel):
                                         "(ballast factor 0), per sleeper and realisation")
     start_offset: float | str = parameter(0.0, "m", "the vehicle's start relative to the "
                                           "sleepers, in [0, bay), or 'uniform'")
-    interior_flexibility: bool = parameter(False, "-", "the loaded element's static "
+    interior_flexibility: bool = parameter(True, "-", "the loaded element's static "
                                            "interior flexibility in series with the Hertz "
-                                           "contact (docs/model.md §5.4)")
+                                           "contact (docs/model.md §5.4; the thesis: false)")
 
     model = "fe-discrete"
     OUTPUTS = ("rail_displacement_max", "pad_force_max", "ballast_force_max",
@@ -791,8 +801,12 @@ class FEDiscreteTrack(TrackModel):
                                        pad_scale=asm.pad_scale)
         dofs, w = self.contact_weights(xs)
         mdofs, mw = self.moment_weights(xs)
-        return StaticResponse(u, u[lay.w_dofs], np.sum(w * u[dofs], axis=-1),
-                              np.sum(mw * u[mdofs], axis=-1), pad, bal, asm)
+        under = np.sum(w * u[dofs], axis=-1)
+        if self.interior_flexibility:  # each load's own deflection inside its element
+            under = under + self.local_flexibility(xs) * np.broadcast_to(
+                np.asarray(loads, dtype=float), xs.shape)
+        return StaticResponse(u, u[lay.w_dofs], under, np.sum(mw * u[mdofs], axis=-1),
+                              pad, bal, asm)
 
     def _solve(self, asm: FEAssembly, f: np.ndarray, sleeper_held: np.ndarray) -> np.ndarray:
         """Banded Cholesky solve of ``K u = f``; free sleepers (no element) held at 0."""

@@ -4,10 +4,12 @@ with ``with_track = True``.
 
 Model (thesis §7.4, parameters from Dong et al. 1994 as the thesis quotes them):
 
-* the rail, an Euler–Bernoulli beam of cubic Hermite elements of half a bay (0.3 m), free
-  ends, at least ``approach`` (9.2 m) past each abutment, lengthened symmetrically to a
-  whole number of bays (the thesis's track is 49.2 m = 82 bays; on the 30 m case-study span
-  ours is 81 bays = 48.6 m, 9.3 m past each abutment);
+* the rail, an Euler–Bernoulli beam of cubic Hermite elements, ``elements_per_bay`` per
+  bay (an even number; default 2, elements of half a bay as in the thesis: with the
+  interior flexibility converged, docs/model.md §5.5), free ends, at least ``approach``
+  (9.2 m) past each abutment, lengthened symmetrically to a whole number of bays (the
+  thesis's track is 49.2 m = 82 bays; on the 30 m case-study span ours is 81 bays =
+  48.6 m, 9.3 m past each abutment);
 * sleepers (250 kg) every 0.6 m, the first half a bay from the rail's start, on rail pads
   (4.0e8 N/m) under the rail nodes above them;
 * ballast springs (6.32e7 N/m) under every sleeper, to rigid ground past the abutments and
@@ -36,8 +38,9 @@ def track_on_bridge_mesh(bridge) -> FixedMesh:
     bay, L = float(bridge.bay), float(bridge.span)
     n_bays = int(np.ceil((L + 2.0 * float(bridge.approach)) / bay - 1e-9))
     a = 0.5 * (n_bays * bay - L)  # whole bays, symmetric about the span
-    h_r = 0.5 * bay
-    rail_x = -a + h_r * np.arange(2 * n_bays + 1)
+    epb = int(bridge.elements_per_bay)
+    h_r = bay / epb
+    rail_x = -a + h_r * np.arange(epb * n_bays + 1)
     sleeper_x = -a + bay * (0.5 + np.arange(n_bays))
     # bridge DOFs (free): from the bridge's own numbering, at their node positions
     Mb, Cb, Kb = bridge.fe_matrices()
@@ -67,7 +70,7 @@ def track_on_bridge_mesh(bridge) -> FixedMesh:
         M[np.ix_(d, d)] += m_e
         K[np.ix_(d, d)] += k_e
     kp, kb = float(bridge.k_pad), float(bridge.k_ballast)
-    above = 1 + 2 * np.arange(n_bays)  # rail node above each sleeper
+    above = epb // 2 + epb * np.arange(n_bays)  # rail node above each sleeper
     for s in range(n_bays):
         r, z = rail_w[above[s]], sleeper[s]
         K[r, r] += kp

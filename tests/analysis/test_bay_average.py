@@ -15,7 +15,7 @@ from analysis.bay_average import BayReceptance, bay_phases, bay_receptance, pred
 from analysis.frequency import predict, sleeper_passing
 from ensembles.spec import load_campaign
 from taichi_rail.system import assemble
-from taichi_rail.tracks import FEDiscreteTrack
+from taichi_rail.tracks import THESIS_MESH, FEDiscreteTrack
 
 WHEELS = np.array([0.0, -3.0])  # bogie-ch6
 OMEGA = 2.0 * np.pi * np.array([0.0, 5.0, 30.0, 100.0, 300.0])  # [rad/s]
@@ -68,7 +68,8 @@ def test_static_limit_is_the_static_fe_flexibility():
 
 def test_dynamic_receptance_matches_a_dense_complex_solve():
     """On a 6 m track, S^T (K - w² M + i w C)^-1 S by the banded LU equals numpy's dense
-    solve at 0-300 Hz (1e-9 relative: round-off of two LU factorisations)."""
+    solve at 0-300 Hz (1e-9 relative: round-off of two LU factorisations), with the default
+    interior flexibility g(x) on the diagonal."""
     track = FEDiscreteTrack(length=6.0, record_margin=1.0)
     asm = track.assemble()
     pts = np.array([[2.85, 1.1], [3.0, 4.4]])
@@ -79,6 +80,7 @@ def test_dynamic_receptance_matches_a_dense_complex_solve():
         for q in range(2):
             S = track.contact_matrix(pts[q])
             ref = S.T @ np.linalg.solve(D, S.astype(complex))
+            ref += np.diag(track.local_flexibility(pts[q]))  # the default's interior part
             np.testing.assert_allclose(got[k, q], ref, rtol=1e-9, atol=1e-9 * abs(ref[0, 0]))
 
 
@@ -109,10 +111,11 @@ def test_receptance_converges_in_mesh_length():
 
 
 def test_receptance_converges_in_element_size():
-    """2, 4, 8 and 16 elements per bay: the bay-mean static flexibility rises 1.3, 1.9 and
-    2.2 % above 2 elements (the coarse shape functions miss the in-element flexibility,
-    docs/model.md §5.4), each refinement's step at most 0.6 of the previous one."""
-    base = FEDiscreteTrack()
+    """2, 4, 8 and 16 elements per bay without the interior flexibility: the bay-mean
+    static flexibility rises 1.3, 1.9 and 2.2 % above 2 elements (the coarse shape
+    functions miss the in-element flexibility, docs/model.md §5.4), each refinement's step
+    at most 0.6 of the previous one."""
+    base = FEDiscreteTrack(**THESIS_MESH)
     f = [bay_receptance(dataclasses.replace(base, elements_per_bay=e), WHEELS)
          .mean(np.zeros(1))[0, 0, 0].real for e in (2, 4, 8, 16)]
     steps = np.abs(np.diff(f))

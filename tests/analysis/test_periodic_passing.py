@@ -18,14 +18,17 @@ from analysis.frequency import sleeper_passing, vehicle_receptance
 from ensembles.discrete_check import campaign_text
 from ensembles.spec import load_campaign
 from taichi_rail.system import assemble
-from taichi_rail.tracks import FEDiscreteTrack
+from taichi_rail.tracks import THESIS_MESH, FEDiscreteTrack
 
 
-def _case(speed: float):
+def _case(speed: float, mesh: dict | None = THESIS_MESH):
+    """The smooth check case at ``speed`` [m/s] on ``mesh`` (track keys; ``None``: the
+    default mesh). The checks of the method run on the thesis mesh, where they were
+    measured; the time-domain comparison also on the default one."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return load_campaign(campaign_text(speed, 30.0, 1, smooth=True,
-                                           warmup_time=2.0)).cases[0]
+        return load_campaign(campaign_text(speed, 30.0, 1, smooth=True, warmup_time=2.0,
+                                           track=mesh)).cases[0]
 
 
 def _lin(speed: float):
@@ -51,8 +54,8 @@ def test_exp_moments_against_quadrature():
 def test_cell_and_load_transform_against_the_mesh():
     """The cell's Bloch stiffness at κ = 0 is the assembled K folded over a bay (rigid
     translation carried by the ballast alone), and G(0) integrates the contact weights of
-    :meth:`FEDiscreteTrack.contact_matrix` over the track."""
-    track = FEDiscreteTrack()
+    :meth:`FEDiscreteTrack.contact_matrix` over the track (the thesis mesh: 5 cell DOFs)."""
+    track = FEDiscreteTrack(**THESIS_MESH)
     cell = pp.BlochCell.from_track(track)
     assert cell.n_dof == 5 and list(cell.contact_dofs) == [0, 1, 3, 4]
     r = np.array([1.0, 0.0, 1.0, 1.0, 0.0])  # w, θ, z, w, θ: unit downward translation
@@ -153,7 +156,8 @@ def test_uniform_support_limit_has_no_sleeper_passing():
     for div in (1, 2, 4, 8):
         b = 0.6 / div
         s = b / 0.6
-        track = FEDiscreteTrack(bay=b, length=10 * b, record_margin=b, k_pad=2.8e8 * s,
+        track = FEDiscreteTrack(**THESIS_MESH, bay=b, length=10 * b, record_margin=b,
+                                k_pad=2.8e8 * s,
                                 c_pad=3.0e4 * s, m_sleeper=250.0 * s, k_ballast=4.66e7 * s,
                                 c_ballast=4.0e4 * s)
         wheels = pp.periodic_sleeper_passing(_at_speed(lin, 40.0 / div), track, 10)
@@ -197,13 +201,21 @@ def time_domain_and_periodic_rms(case) -> tuple[list[float], list[float]]:
     return list(res.summaries["rms"][0]), [w.rms for w in new]
 
 
-def test_against_the_time_domain_smooth_run():
+@pytest.mark.parametrize("mesh", ["thesis", "default"])
+def test_against_the_time_domain_smooth_run(mesh):
     """40 m/s, one smooth realisation (2 s warm-up, 30 m recorded; 10 s and 60 m change it
-    by < 0.01 %): the periodic solution within 0.5 % on both wheels (measured -0.09 % front,
-    -0.12 % rear), where the first-order model is 3 % and 15 % off."""
-    case = _case(40.0)
+    by < 0.01 %). On the thesis mesh the periodic solution is within 0.5 % on both wheels
+    (measured -0.09 % front, -0.12 % rear), where the first-order model is 3 % and 15 %
+    off. On the default mesh (4 elements per bay with the interior flexibility) within
+    1 % (measured -0.37 % / -0.35 %, and -0.39 / -0.36 % at 20 m/s, -0.38 / -0.39 % at
+    60 m/s: the interior flexibility's harmonics decay only as k⁻², so the 2 kHz truncation
+    loses 0.3 %, docs/model.md §5.4), where the first-order model is 18 % and 16 % off."""
+    case = _case(40.0, THESIS_MESH if mesh == "thesis" else None)
     td, new = time_domain_and_periodic_rms(case)
     first = sleeper_passing(assemble(case.system), case.system.track)
     for j in range(2):
-        assert new[j] == pytest.approx(td[j], rel=5e-3)
-    assert first[1].rms / td[1] - 1.0 > 0.1
+        assert new[j] == pytest.approx(td[j], rel=5e-3 if mesh == "thesis" else 1e-2)
+    if mesh == "thesis":
+        assert first[1].rms / td[1] - 1.0 > 0.1
+    else:
+        assert first[0].rms / td[0] - 1.0 < -0.1

@@ -412,22 +412,22 @@ def _check_ch6(s: Session, text: str) -> None:
 
     flat = xr.open_zarr(s.stores["ch6_wheel_flat.toml"])
     lead = flat["max"].values[0, :, 0] / flat["static"].values[0, 0]
-    stated(text, lead[0], "2.78", "wheel flat over a sleeper, peak / P_s")
-    stated(text, lead.max(), "2.95", "wheel flat, largest over the bay / P_s")
+    stated(text, lead[0], "2.53", "wheel flat over a sleeper, peak / P_s")
+    stated(text, lead.max(), "2.71", "wheel flat, largest over the bay / P_s")
     hung = case_results(s.stores["ch6_hung_sleeper.toml"])
-    for case, force, rail in ((hung[0], "208.9", "3.495"), (hung[1], "283.6", "7.116")):
+    for case, force, rail in ((hung[0], "200.4", "3.535"), (hung[1], "267.6", "7.178")):
         out = case["outputs"]
         stated(text, _kn(out["contact_force_peak"]["max"]), force, f"hung {case['sweep']}")
         stated(text, out["rail_displacement_max"]["max"] * 1e3, rail, f"hung {case['sweep']}")
     joint = case_results(s.stores["ch6_dipped_joint.toml"])[0]
-    stated(text, _kn(joint["wheels"][0]["max"]["max"]), "280.3", "dipped joint, lead")
-    stated(text, _kn(joint["wheels"][1]["max"]["max"]), "310.7", "dipped joint, rear")
+    stated(text, _kn(joint["wheels"][0]["max"]["max"]), "276.3", "dipped joint, lead")
+    stated(text, _kn(joint["wheels"][1]["max"]["max"]), "309.3", "dipped joint, rear")
     steady, stiff = case_results(s.stores["ch6_ballast_stiffness.toml"])
-    for case, lead_max, rear_max in ((steady, "161.7", "160.3"), (stiff, "232.1", "230.0")):
+    for case, lead_max, rear_max in ((steady, "152.6", "153.0"), (stiff, "228.0", "225.0")):
         stated(text, _kn(case["wheels"][0]["max"]["max"]), lead_max, f"{case['sweep']} lead")
         stated(text, _kn(case["wheels"][1]["max"]["max"]), rear_max, f"{case['sweep']} rear")
-    stated(text, _kn(steady["outputs"]["pad_force_max"]["max"]), "67.2", "steady pad peak")
-    stated(text, _kn(steady["outputs"]["ballast_force_max"]["max"]), "67.4", "steady ballast")
+    stated(text, _kn(steady["outputs"]["pad_force_max"]["max"]), "63.8", "steady pad peak")
+    stated(text, _kn(steady["outputs"]["ballast_force_max"]["max"]), "68.1", "steady ballast")
     assert case_results(s.stores["ch6_long_run_window.toml"])[0]["unstable"] == 0
 
 
@@ -435,14 +435,14 @@ def _check_ch7(s: Session, text: str) -> None:
     smooth = {(c["sweep"]["track.span"], c["sweep"]["run.speed"]): c
               for c in case_results(s.stores["ch7_impact_factors.toml"])
               if "irregularity.psd" not in c["sweep"]}
-    for key, value in (((10.0, 60.0), "1.3643"), ((10.0, 30.0), "1.0926"),
+    for key, value in (((10.0, 60.0), "1.3642"), ((10.0, 30.0), "1.0926"),
                        ((35.0, 30.0), "1.0656"), ((70.0, 60.0), "1.0723")):
         stated(text, smooth[key]["outputs"]["impact_factor"]["mean"], value, f"IF {key}")
     train = case_results(s.stores["ch7_case_study.toml"])[0]["outputs"]
     stated(text, train["impact_factor"]["mean"], "1.0744", "train IF")
     stated(text, train["impact_factor_moment"]["mean"], "1.0696", "train IF moment")
     track = case_results(s.stores["ch7_track_on_bridge.toml"])[0]["outputs"]
-    stated(text, track["impact_factor"]["mean"], "1.0743", "IF with the track on the bridge")
+    stated(text, track["impact_factor"]["mean"], "1.0742", "IF with the track on the bridge")
 
 
 CHECKS = {

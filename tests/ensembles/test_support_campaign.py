@@ -1,6 +1,8 @@
 """Random fe-discrete supports through the campaign: the keys of
 docs/campaign.md, their own random stream, bit-for-bit identity without variation, chunk
-independence, the rise of the pad force, the fixed start offset, bad inputs."""
+independence, the rise of the pad force, the fixed start offset, bad inputs. On the
+thesis mesh (2 elements per bay, no interior flexibility: half the DOFs of the default),
+where the numbers quoted were measured; the supports do not depend on the mesh."""
 
 import math
 import warnings
@@ -22,6 +24,8 @@ seed = 3
 preset = "bogie-ch6"
 [track]
 model = "fe-discrete"
+elements_per_bay = 2
+interior_flexibility = false
 {track}
 [contact]
 model = "hertz"
@@ -144,6 +148,7 @@ def test_bad_values_exit_2_naming_the_key(tmp_path, capsys, track, key):
 def test_keys_on_another_track_exit_2(tmp_path, capsys, model):
     text = BASE.format(track="pad_cov = 0.2", size=2, chunk=2, irregularity='psd = "none"',
                        histories=0).replace('"fe-discrete"', f'"{model}"')
+    text = text.replace("elements_per_bay = 2\ninterior_flexibility = false\n", "")
     path = tmp_path / "c.toml"
     path.write_text(text)
     assert cli.main(["run", str(path), "--out", str(tmp_path / "s.zarr")]) == 2

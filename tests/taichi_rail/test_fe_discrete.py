@@ -14,6 +14,7 @@ import scipy.sparse.linalg
 
 from taichi_rail.errors import ModelError
 from taichi_rail.tracks.fe_discrete import (
+    THESIS_MESH,
     FEDiscreteTrack,
     timoshenko_mass,
     timoshenko_shape_functions,
@@ -21,7 +22,7 @@ from taichi_rail.tracks.fe_discrete import (
 )
 
 LOAD = 100e3
-TRACK = FEDiscreteTrack()
+TRACK = FEDiscreteTrack(**THESIS_MESH)  # the numbers below are the thesis mesh's
 MID = 35  # a central sleeper: x = 21.3 m
 
 
@@ -124,7 +125,7 @@ def test_euler_bernoulli_limit_and_thesis_mass_erratum():
 
 def test_local_flexibility_euler_limit():
     # G -> huge: the clamped-clamped Euler beam, P a³ b³ / (3 EI l³) under the load.
-    t = FEDiscreteTrack(G=81e9 * 1e8)
+    t = FEDiscreteTrack(**THESIS_MESH, G=81e9 * 1e8)
     x0 = t.assemble().node_x[40]
     lel = 0.3
     for a in (0.05, 0.1, 0.15, 0.27):
@@ -302,9 +303,10 @@ def test_mesh_refinement():
     # Nodal loads: the interdependent-interpolation element is exact for statics, so every
     # mesh gives the same nodal solution to round-off.
     xs = TRACK.assemble().sleeper_x[MID]
+    plain = {"interior_flexibility": False}  # the shape functions alone
     ref = {}
     for epb in (2, 4, 8):
-        t = FEDiscreteTrack(elements_per_bay=epb)
+        t = FEDiscreteTrack(elements_per_bay=epb, **plain)
         for dx in (0.0, 0.3):
             r = t.static_response([xs + dx], [LOAD])
             if dx in ref:
@@ -320,7 +322,7 @@ def test_mesh_refinement():
     exact = FEDiscreteTrack(elements_per_bay=12).static_response([xs + 0.1], [LOAD])
     err = []
     for epb in (2, 4, 8):
-        r = FEDiscreteTrack(elements_per_bay=epb).static_response([xs + 0.1], [LOAD])
+        r = FEDiscreteTrack(elements_per_bay=epb, **plain).static_response([xs + 0.1], [LOAD])
         err.append(abs(r.deflection_at_loads[0] / exact.deflection_at_loads[0] - 1))
     # The missing part is mostly the shear kink of the fixed-fixed element,
     # P ξ(1−ξ) l / κGA (O(l): it halves with the element; the bending part is O(l³)):
@@ -332,12 +334,15 @@ def test_mesh_refinement():
         assert e * exact.deflection_at_loads[0] == pytest.approx(kink, rel=0.1)
     assert err[0] > err[1] > err[2]
     assert err[0] / err[2] == pytest.approx(4.0, rel=0.15)
-    # local_flexibility restores the exact static deflection at any point, any mesh
+    # local_flexibility restores the exact static deflection at any point, any mesh; with
+    # interior_flexibility (the default) static_response adds it itself
     for epb in (2, 4, 8):
-        t = FEDiscreteTrack(elements_per_bay=epb)
+        t = FEDiscreteTrack(elements_per_bay=epb, **plain)
         r = t.static_response([xs + 0.1], [LOAD])
         w_exact = r.deflection_at_loads[0] + t.local_flexibility(xs + 0.1) * LOAD
         assert w_exact == pytest.approx(exact.deflection_at_loads[0], rel=1e-9)
+        with_g = FEDiscreteTrack(elements_per_bay=epb).static_response([xs + 0.1], [LOAD])
+        assert with_g.deflection_at_loads[0] == pytest.approx(w_exact, rel=1e-12)
     # Dynamics: mid-bay point receptance. Away from the pinned-pinned resonance (100, 500,
     # 1500 Hz) 8 elements per bay are within 1 % of 16; the resonance itself (≈ 977 Hz)
     # converges from above (consistent mass): 2 elements per bay put it ≈ 4 % high.
@@ -400,7 +405,7 @@ def test_lift_off():
     xs = TRACK.assemble().sleeper_x[MID]
     lin = TRACK.static_response([xs], [LOAD])
     assert lin.pad_forces.min() < 0  # the linear track pulls down some sleepers
-    t = FEDiscreteTrack(lift_off=True)
+    t = FEDiscreteTrack(**THESIS_MESH, lift_off=True)
     res = t.static_response([xs], [LOAD])
     assert res.pad_forces.min() >= 0.0 and res.ballast_forces.min() >= 0.0
     assert res.ballast_forces.sum() == pytest.approx(LOAD, rel=1e-9)

@@ -9,6 +9,10 @@
 * lift-off on/off on smooth track (thesis §6.2.3: < 1 % apart);
 * a hung sleeper raises rail deflection and contact force (thesis §6.4.2);
 * wheel-flat phase semantics through a campaign (distinct maxima, chunk-independent).
+
+The model-level checks run on the thesis mesh (``THESIS_MESH``: half the DOFs of the
+default; the numbers quoted were measured there); the default mesh's kernel, with the
+interior flexibility, is checked in tests/taichi_rail/test_interior_flexibility.py.
 """
 
 import math
@@ -24,7 +28,7 @@ from taichi_rail.initial_state import EnsembleState, ProfileGrid
 from taichi_rail.integrators import stable_dt_for
 from taichi_rail.records import Records
 from taichi_rail.system import System
-from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+from taichi_rail.tracks.fe_discrete import THESIS_MESH, FEDiscreteTrack
 from taichi_rail.vehicles import MovingForces, vehicle_preset
 
 STATIC = 149034.5  # bogie-ch6 static load [N] (docs/model.md §4), = the thesis's 15,192 kg force
@@ -40,7 +44,7 @@ def _at_rest(model, R, support=None, profiles=None):
     if profiles is not None and profiles.flat_phase is not None:
         xi0 = xi0 + profiles.flat_depth(0.0)
     y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
-    P = np.ascontiguousarray(model.contact_force(model.compression(y, xi0)))
+    P = np.ascontiguousarray(model.contact_forces(y, xi0))
     sup = None if support is None else np.ascontiguousarray(support, dtype=float)
     return EnsembleState(y, np.zeros_like(y), np.zeros_like(y), P, support=sup)
 
@@ -61,7 +65,7 @@ def test_slow_moving_force_matches_fine_mesh_statics(x_end, integrator):
     Measured: pad and ballast forces within 0.07 %, deflection within 0.004 % (the residual
     is the quasi-static lag at 1 m/s). The implicit step runs at the step rule's 1e-3 s cap
     (100 steps, where RK4 at its stability step takes 3.2e3)."""
-    track = FEDiscreteTrack()
+    track = FEDiscreteTrack(**THESIS_MESH)
     c, dist = 1.0, 0.1
     model = fixed_mesh.build_mesh_model(
         System(MovingForces(STATIC, 1, 0.0), track, HertzContact(), c), x_lead0=x_end - dist)
@@ -135,7 +139,7 @@ def test_kernel_matches_reference_wheel_flat_lift_off(integrator):
     wheel whose impact falls inside 400 steps (loss of contact and recovery), two
     realisations with different flat phases. Tolerance 1e-9 of each quantity's scale. (The
     implicit step at the explicit step size: the same steps, so the same events.)"""
-    track = FEDiscreteTrack(lift_off=True)
+    track = FEDiscreteTrack(**THESIS_MESH, lift_off=True)
     model = _bogie_model(track)
     dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
     steps = 400
@@ -154,7 +158,7 @@ def test_kernel_matches_reference_wheel_flat_lift_off(integrator):
 def test_kernel_matches_reference_hung_sleepers(integrator):
     """Same vehicle, linear supports, per-realisation ballast factors: none / one / two hung
     sleepers under the leading wheel's path, a short run over them (300 steps)."""
-    track = FEDiscreteTrack()
+    track = FEDiscreteTrack(**THESIS_MESH)
     model = _bogie_model(track, x_lead0=21.0)
     dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
     support = np.ones((3, track.n_sleepers))
@@ -174,7 +178,7 @@ def test_static_equilibrium_has_no_residual(lift_off):
     """Smooth track, bogie-ch6 at rest at 11 m: accelerations vanish (force residual
     ``M a`` < 1e-8 of the static load on every DOF, vehicle accelerations < 1e-8 g) and the
     contact forces equal the static loads (1e-9 relative)."""
-    track = FEDiscreteTrack(lift_off=lift_off)
+    track = FEDiscreteTrack(**THESIS_MESH, lift_off=lift_off)
     model = _bogie_model(track)
     st = _at_rest(model, 1)
     assert model.static_loads == pytest.approx([STATIC, STATIC], rel=1e-6)

@@ -100,7 +100,7 @@ def test_series_law_against_a_root_finder():
 # ---------------------------------------------------------------------------- statics
 @pytest.mark.parametrize("xi", [0.25, 0.5, 0.75])
 def test_static_deflection_exact_anywhere_in_an_element(xi):
-    """bogie-ch6 at rest with both wheels ``ξ`` into an element of the default mesh
+    """bogie-ch6 at rest with both wheels ``ξ`` into an element of the thesis mesh
     (2 elements per bay, 0.3 m; both wheels are 5 bays apart, the same phase). The wheels'
     part of the static rail deflection under them (the state minus the track at rest under
     its own weight; linear supports: superposition) equals the exact static deflection
@@ -112,7 +112,8 @@ def test_static_deflection_exact_anywhere_in_an_element(xi):
     x_lead0 = 0.3 + 0.6 * 25 + xi * 0.3  # ξ past sleeper 25
     out = {}
     for flag in (False, True):
-        model = _bogie(FEDiscreteTrack(interior_flexibility=flag), x_lead0=x_lead0)
+        model = _bogie(FEDiscreteTrack(elements_per_bay=2, interior_flexibility=flag),
+                       x_lead0=x_lead0)
         xi0 = np.zeros((1, model.n_w))
         y = fixed_mesh.static_equilibrium(model, xi0)
         P = model.contact_forces(y, xi0)
@@ -163,16 +164,17 @@ def _start(model, prof, R, support=None):
 @pytest.mark.parametrize("integrator", ["rk4", "newmark"])
 @pytest.mark.parametrize("linear", [False, True])
 def test_kernel_matches_reference(integrator, linear):
-    """bogie-ch6 at 40 m/s on the default mesh with the option, two realisations of a
+    """bogie-ch6 at 40 m/s on the default mesh (4 elements per bay, the option on), two
+    realisations of a
     rough profile (0.2 mm sines), 150 steps at the explicit step; nonlinear or linear
     Hertz. Kernel and reference agree to 1e-9 of each quantity's scale, and the option
     changes the forces (it is in the kernel: > 0.5 % of the dynamic force)."""
-    model = _bogie(FEDiscreteTrack(interior_flexibility=True), linear=linear)
+    model = _bogie(FEDiscreteTrack(), linear=linear)
     assert model.interior_flexibility
     dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
     prof = _profile(2)
     rk = _compare(model, _start(model, prof, 2), prof, 150, dt, integrator)
-    plain = _bogie(FEDiscreteTrack(), linear=linear)
+    plain = _bogie(FEDiscreteTrack(interior_flexibility=False), linear=linear)
     st = _start(plain, prof, 2)
     rec = Records.empty(2, 2, n_track=plain.n_track_stats)
     reference.advance(plain, integrator, st, rec, prof, steps=150, dt=dt)
@@ -185,7 +187,7 @@ def test_kernel_matches_reference_flat_and_offsets():
     """Nonlinear Hertz with loss of contact (a 90 mm x 0.93 mm flat whose impact falls in
     400 RK4 steps) and per-realisation start offsets (the kernel's lane-by-lane wheel
     positions, the reference one realisation at a time): 1e-9."""
-    track = FEDiscreteTrack(interior_flexibility=True)
+    track = FEDiscreteTrack()
     model = _bogie(track)
     layout = SupportLayout(track.n_sleepers, track.n_sleepers, offsets=True)
     model = dataclasses.replace(model, supports=layout)
@@ -229,8 +231,8 @@ def test_bay_receptance_against_the_exact_periodic_rail():
 def test_flexibility_harmonics_against_quadrature():
     """``ĝ_k`` of the Bloch cell (exact per element) against the trapezoidal rule on
     ``local_flexibility`` over a bay (20 001 points; g is continuous and periodic with
-    kinks at the nodes: 1e-8 of ĝ_0)."""
-    track = FEDiscreteTrack(interior_flexibility=True)
+    kinks at the nodes: 1e-8 of ĝ_0), on the thesis mesh's 0.3 m elements."""
+    track = FEDiscreteTrack(elements_per_bay=2, interior_flexibility=True)
     cell = pp.BlochCell.from_track(track)
     x0 = track.bay * (0.5 + track.n_sleepers // 2)
     x = np.linspace(0.0, track.bay, 20001)
@@ -240,14 +242,13 @@ def test_flexibility_harmonics_against_quadrature():
     ref /= track.bay
     got = cell.flexibility_harmonics(k)
     assert np.max(np.abs(got - ref)) < 1e-8 * abs(ref[6])
-    assert pp.BlochCell.from_track(FEDiscreteTrack()).interior is None
+    assert pp.BlochCell.from_track(FEDiscreteTrack(interior_flexibility=False)).interior is None
 
 
 def _smooth_case(speed, flag, elements_per_bay=2):
     text = campaign_text(speed, 30.0, 1, smooth=True, warmup_time=2.0)
-    extra = f"\nelements_per_bay = {elements_per_bay}"
-    if flag:
-        extra += "\ninterior_flexibility = true"
+    extra = (f"\nelements_per_bay = {elements_per_bay}"
+             f"\ninterior_flexibility = {str(flag).lower()}")
     text = text.replace("moving_window = true", "moving_window = true" + extra, 1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -284,7 +285,7 @@ def test_key_validation():
         load_campaign(text)
     assert err.value.key == "track.interior_flexibility"
     assert "1" in str(err.value) and "true or false" in str(err.value)
-    assert FEDiscreteTrack.PARAMETERS["interior_flexibility"].value is False
+    assert FEDiscreteTrack.PARAMETERS["interior_flexibility"].value is True  # the default
 
 
 # ---------------------------------------------------------------------------- the bridge

@@ -15,10 +15,11 @@ from taichi_rail.contact import HertzContact
 from taichi_rail.initial_state import EnsembleState, ProfileGrid
 from taichi_rail.records import Records
 from taichi_rail.system import System
-from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+from taichi_rail.tracks.fe_discrete import THESIS_MESH, FEDiscreteTrack
 from taichi_rail.vehicles import vehicle_preset
 
-SPEED, DT = 40.0, 3.0e-5  # dt below the auto value 3.10e-5 s of this system
+SPEED, DT = 40.0, 3.0e-5  # dt below the auto value 3.10e-5 s of this system (the thesis
+# mesh, THESIS_MESH, on which every check here runs: the window's logic is the mesh's)
 STATIC = 149034.5  # bogie-ch6 static wheel load [N]
 
 
@@ -40,7 +41,7 @@ def _run(track: FEDiscreteTrack, x_lead0: float, steps: int, advance, prof: Prof
     xi0 = prof.at(np.broadcast_to(prof.x0 + model.wheel_x, (R, model.n_w)).copy())
     y = fixed_mesh.static_equilibrium(model, xi0)
     state = EnsembleState(y, np.zeros_like(y), np.zeros_like(y),
-                          model.contact_force(model.compression(y, xi0)))
+                          model.contact_forces(y, xi0))
     rec = Records.empty(R, model.n_w, n_track=model.n_track_stats, histories=R,
                         n_hist=steps // 10, every=10)
     advance(model, "rk4", state, rec, prof, steps=steps, dt=DT)
@@ -50,7 +51,7 @@ def _run(track: FEDiscreteTrack, x_lead0: float, steps: int, advance, prof: Prof
 def test_window_shift_is_the_reference_shift():
     """Three shifts (every 500 steps) in 1600 steps: kernel = numpy reference to round-off."""
     prof = _profiles(2)
-    track = FEDiscreteTrack(moving_window=True)
+    track = FEDiscreteTrack(**THESIS_MESH, moving_window=True)
     model, s_ref, r_ref = _run(track, 22.5, 1600, reference.advance, prof)
     assert model.window_offset(1599, DT) == pytest.approx(3 * 0.6)
     _, s_ker, r_ker = _run(track, 22.5, 1600, kernels.advance, prof)
@@ -66,9 +67,9 @@ def test_window_gives_the_fixed_track_response():
     within 1 %."""
     prof = _profiles(2)
     steps = int(11.5 / SPEED / DT)
-    _, _, fixed = _run(FEDiscreteTrack(), 15.3, steps, kernels.advance, prof)
-    _, _, window = _run(FEDiscreteTrack(moving_window=True), 22.5, steps, kernels.advance,
-                        prof)
+    _, _, fixed = _run(FEDiscreteTrack(**THESIS_MESH), 15.3, steps, kernels.advance, prof)
+    _, _, window = _run(FEDiscreteTrack(**THESIS_MESH, moving_window=True), 22.5, steps,
+                        kernels.advance, prof)
     hf, hw = fixed.history - STATIC, window.history - STATIC
     assert np.nanmax(np.abs(hf - hw)) < 1e-3 * STATIC
     assert np.nanstd(hw) / np.nanstd(hf) == pytest.approx(1.0, abs=1e-4)
@@ -83,7 +84,7 @@ def test_a_long_run_beyond_the_track_length():
     """60 m on a 42 m window: finite, the vehicle stays on the mesh (force near static)."""
     prof = ProfileGrid(np.zeros((1, 2000)), 0.05, 5.0)
     steps = int(60.0 / SPEED / DT)
-    model, state, rec = _run(FEDiscreteTrack(moving_window=True), 22.5, steps,
+    model, state, rec = _run(FEDiscreteTrack(**THESIS_MESH, moving_window=True), 22.5, steps,
                              kernels.advance, prof)
     assert np.all(np.isfinite(state.y))
     x = model.wheel_positions(steps * DT, model.window_offset(steps, DT))

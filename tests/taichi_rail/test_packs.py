@@ -20,7 +20,7 @@ from taichi_rail.integrators import stable_dt, stable_dt_for
 from taichi_rail.records import Records
 from taichi_rail.system import System, assemble
 from taichi_rail.tracks import DiscreteMassTrack
-from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+from taichi_rail.tracks.fe_discrete import THESIS_MESH, FEDiscreteTrack
 from taichi_rail.vehicles import vehicle_preset
 
 
@@ -145,7 +145,7 @@ def test_a_realisation_does_not_depend_on_its_lane_wagon():
 def test_a_realisation_does_not_depend_on_its_lane_fe_lift_off_hung_sleepers():
     """bogie-ch6 on fe-discrete with lift-off and hung sleepers differing per realisation
     (the support selects of the mesh hook), 200 steps over them, run in two orders."""
-    track = FEDiscreteTrack(lift_off=True)
+    track = FEDiscreteTrack(**THESIS_MESH, lift_off=True)
     model = fixed_mesh.build_mesh_model(
         System(vehicle_preset("bogie-ch6"), track, HertzContact(), 40.0), x_lead0=21.0)
     dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")

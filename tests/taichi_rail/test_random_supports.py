@@ -19,7 +19,7 @@ from taichi_rail.support_field import (
     lognormal_parameters,
 )
 from taichi_rail.system import System
-from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+from taichi_rail.tracks.fe_discrete import THESIS_MESH, FEDiscreteTrack
 from taichi_rail.vehicles import vehicle_preset
 
 SPEED, DT = 40.0, 3.0e-5  # as tests/taichi_rail/test_moving_window.py
@@ -98,7 +98,7 @@ def _run(track, x_lead0, steps, advance, prof, support=None, layout=None, every=
     xi0 = prof.at(np.broadcast_to(prof.x0 + model.wheel_x, (R, model.n_w)).copy())
     y = fixed_mesh.static_equilibrium(model, xi0, support)
     state = EnsembleState(y, np.zeros_like(y), np.zeros_like(y),
-                          model.contact_force(model.compression(y, xi0)),
+                          model.contact_forces(y, xi0),
                           support=None if support is None else support.copy())
     rec = Records.empty(R, model.n_w, n_track=model.n_track_stats, histories=R,
                         n_hist=steps // every, every=every)
@@ -110,7 +110,7 @@ def test_pad_and_ballast_factors_kernel_is_the_reference():
     """Two realisations with pad and ballast factors (cov 0.3) on the fixed mesh, 300 steps:
     the Taichi kernel equals the numpy reference to round-off, and the factors matter
     (the pad maxima differ from the uniform track's by more than 1 %)."""
-    track = FEDiscreteTrack()
+    track = FEDiscreteTrack(**THESIS_MESH)
     n = track.n_sleepers
     layout = fixed_mesh.SupportLayout(n, n, pads=True)
     var = SupportVariability(pad_cov=0.3, ballast_cov=0.3)
@@ -143,8 +143,9 @@ def test_hung_sleeper_on_a_moving_window_is_the_fixed_track_one():
     steps = int(11.5 / SPEED / DT)
     fixed_hung = np.ones((1, 70))
     fixed_hung[0, 33] = 0.0
-    _, _, fixed = _run(FEDiscreteTrack(), 15.3, steps, kernels.advance, prof, fixed_hung)
-    wtrack = FEDiscreteTrack(moving_window=True)
+    _, _, fixed = _run(FEDiscreteTrack(**THESIS_MESH), 15.3, steps, kernels.advance, prof,
+                       fixed_hung)
+    wtrack = FEDiscreteTrack(**THESIS_MESH, moving_window=True)
     layout = fixed_mesh.SupportLayout(70, 70 + int(11.5 / 0.6) + 2)
     win_hung = np.ones((1, layout.width))
     win_hung[0, 45] = 0.0
@@ -161,7 +162,7 @@ def test_window_support_shift_kernel_is_the_reference():
     """Three window shifts with a hung sleeper at sequence index 38 and pad factors: kernel
     = reference to round-off, and both shift the support array alike."""
     prof = _profiles(1)
-    wtrack = FEDiscreteTrack(moving_window=True)
+    wtrack = FEDiscreteTrack(**THESIS_MESH, moving_window=True)
     layout = fixed_mesh.SupportLayout(70, 76, pads=True)
     support = np.ones((1, layout.width))
     support[0, 38] = 0.0
@@ -201,7 +202,7 @@ def _offset_run(model, prof, support, integrator, dt, steps, advance, **kw):
 
 
 def _offset_case(R: int, pads: bool = True):
-    track = FEDiscreteTrack()
+    track = FEDiscreteTrack(**THESIS_MESH)
     model = fixed_mesh.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
                                                HertzContact(), SPEED), x_lead0=15.3)
     layout = fixed_mesh.SupportLayout(70, 70, pads=pads, offsets=True)
