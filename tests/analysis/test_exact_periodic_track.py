@@ -8,7 +8,7 @@ vector, at ``s`` past the middle sleeper; optionally plus the static interior fl
 ``g`` of the loaded element (scripts/fe_discrete_mesh_convergence.py, where the table is
 printed). The mesh is an explicit argument of every test: the measured errors of each
 ``elements_per_bay`` are recorded below as upper bounds (they document the gap of the
-current default, 2 elements per bay), and the meshes that meet the acceptance the project
+thesis mesh, 2 elements per bay), and the meshes that meet the acceptance the project
 needs (``|R/α − 1| ≤ 3 %`` over 20–800 Hz at ``s = 0, bay/4, bay/2``, pinned-pinned within
 1 %) are checked against it.
 """
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from scripts import fe_discrete_mesh_convergence as conv
-from taichi_rail.tracks import FEDiscreteTrack
+from taichi_rail.tracks import THESIS_MESH, FEDiscreteTrack
 from tests.exact.periodic_timoshenko import PeriodicTrack, point_receptance
 
 MEASURED = {
@@ -53,6 +53,14 @@ reach 3.2 %."""
 def results() -> dict[tuple[int, bool], conv.MeshResult]:
     """The convergence study of the script (400 frequencies, 60 bays), by mesh."""
     return {(r.elements_per_bay, r.corrected): r for r in conv.convergence((2, 4, 6, 8))}
+
+
+def test_default_mesh_is_accepted() -> None:
+    """The shipped default mesh (4 elements per bay with the interior flexibility) is one
+    of the meshes that meet the acceptance; the thesis mesh is not."""
+    default = FEDiscreteTrack()
+    assert (default.elements_per_bay, default.interior_flexibility) in ACCEPTED
+    assert (THESIS_MESH["elements_per_bay"], THESIS_MESH["interior_flexibility"]) not in ACCEPTED
 
 
 def test_oracle_has_the_track_defaults() -> None:

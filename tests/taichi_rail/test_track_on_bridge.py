@@ -71,8 +71,8 @@ def test_the_wheels_must_stay_on_the_rail():
 
 @pytest.mark.slow
 def test_impact_factor_with_and_without_the_track():
-    """Thesis §7.4: at 40 m/s the track does not change the IF (1.078 both). Ours: 1.0743
-    with, 1.0757 without (0.13 % apart); tolerance 0.5 %."""
+    """Thesis §7.4: at 40 m/s the track does not change the IF (1.078 both). Ours: 1.0742
+    with (1.0743 on the thesis's rail mesh), 1.0757 without (0.14 % apart); tolerance 0.5 %."""
     from ensembles.runner import run_case
 
     text = _campaign(10.0, 60.0)
