@@ -3,11 +3,11 @@ its time budget.
 
 Reads the durations of a full run (``python -m pytest -q --durations=0 > LOG``), adds up the
 setup, call and teardown of each test, and lists the slowest tests until what is left of
-the run fits ``--budget`` seconds (default 270: the README's test command must stay under
+the run fits ``--budget`` seconds (default 320: the README's test command must stay under
 6 minutes on 2 cores, with room for pytest's start and collection). ``tests/conftest.py``
 marks the listed tests ``slow``; ``python -m pytest -m slow`` runs them.
 
-    python scripts/slow_tests.py LOG [--budget 270] [--scale 1.0]
+    python scripts/slow_tests.py LOG [--budget 320] [--scale 1.0]
 
 ``--scale`` divides the measured times (a run measured on a busier machine: the ratio of its
 wall time to an unloaded one's).
@@ -21,8 +21,14 @@ from collections import defaultdict
 from pathlib import Path
 
 LIST = Path(__file__).resolve().parent.parent / "tests" / "slow_tests.txt"
-ALWAYS = ("tests/backends/",)
-"""Tests never listed: the backend-parity suite runs in every CI run."""
+ALWAYS = (
+    "tests/backends/",
+    "tests/taichi_rail/test_interior_flexibility.py::test_kernel_matches_reference_on_the_default_mesh",
+    "tests/analysis/test_periodic_passing.py::test_against_the_time_domain_smooth_run[default]",
+)
+"""Tests never listed: the backend-parity suite, and the default ``fe-discrete`` mesh's
+kernel against the numpy reference and its sleeper passing against the time domain (the
+shipped default mesh is checked in every CI run)."""
 LINE = re.compile(r"^([0-9.]+)s (setup|call|teardown)\s+(\S+)")
 
 
@@ -40,7 +46,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log", type=Path)
-    p.add_argument("--budget", type=float, default=270.0)
+    p.add_argument("--budget", type=float, default=320.0)
     p.add_argument("--scale", type=float, default=1.0)
     p.add_argument("--keep", type=Path, default=LIST, help="existing list, kept (default: ours)")
     args = p.parse_args()
@@ -62,7 +68,8 @@ def main() -> None:
               "# `python -m pytest -m slow`. The slowest of a --durations=0 run, listed by\n"
               "# scripts/slow_tests.py until the rest fits "
               f"{args.budget:.0f} s (estimated: {left:.0f} s);\n"
-              "# the backend-parity tests are never listed (CI must run them).\n")
+              "# the backend-parity tests and the default mesh's two checks (ALWAYS)\n"
+              "# are never listed.\n")
     LIST.write_text(header + "".join(f"{k}\n" for k in sorted(slow)))
     print(f"{len(slow)} tests listed; the rest: {left:.0f} s over {len(times) - len(slow)} tests")
 

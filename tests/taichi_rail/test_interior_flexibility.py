@@ -41,7 +41,7 @@ from taichi_rail.initial_state import EnsembleState, ProfileGrid
 from taichi_rail.integrators import stable_dt_for
 from taichi_rail.records import RAIL_MAX, Records
 from taichi_rail.system import System, assemble
-from taichi_rail.tracks.fe_discrete import FEDiscreteTrack
+from taichi_rail.tracks.fe_discrete import THESIS_MESH, FEDiscreteTrack
 from taichi_rail.vehicles import vehicle_preset
 from tests.analysis.test_periodic_passing import time_domain_and_periodic_rms
 from tests.exact.periodic_timoshenko import point_receptance
@@ -164,17 +164,19 @@ def _start(model, prof, R, support=None):
 @pytest.mark.parametrize("integrator", ["rk4", "newmark"])
 @pytest.mark.parametrize("linear", [False, True])
 def test_kernel_matches_reference(integrator, linear):
-    """bogie-ch6 at 40 m/s on the default mesh (4 elements per bay, the option on), two
-    realisations of a
-    rough profile (0.2 mm sines), 150 steps at the explicit step; nonlinear or linear
-    Hertz. Kernel and reference agree to 1e-9 of each quantity's scale, and the option
-    changes the forces (it is in the kernel: > 0.5 % of the dynamic force)."""
-    model = _bogie(FEDiscreteTrack(), linear=linear)
+    """bogie-ch6 at 40 m/s with the option on the thesis mesh (0.3 m elements, where ``g``
+    is largest; the kernel's code is the same on every mesh, the default one is checked
+    below), two realisations of a rough profile (0.2 mm sines), 150 steps at the explicit
+    step; nonlinear or linear Hertz. Kernel and reference agree to 1e-9 of each quantity's
+    scale, and the option changes the forces (it is in the kernel: > 0.5 % of the dynamic
+    force)."""
+    model = _bogie(FEDiscreteTrack(elements_per_bay=2, interior_flexibility=True),
+                   linear=linear)
     assert model.interior_flexibility
     dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
     prof = _profile(2)
     rk = _compare(model, _start(model, prof, 2), prof, 150, dt, integrator)
-    plain = _bogie(FEDiscreteTrack(interior_flexibility=False), linear=linear)
+    plain = _bogie(FEDiscreteTrack(**THESIS_MESH), linear=linear)
     st = _start(plain, prof, 2)
     rec = Records.empty(2, 2, n_track=plain.n_track_stats)
     reference.advance(plain, integrator, st, rec, prof, steps=150, dt=dt)
@@ -183,10 +185,22 @@ def test_kernel_matches_reference(integrator, linear):
     assert np.all(rk.stats[:, :, RAIL_MAX] > 0.0)
 
 
+def test_kernel_matches_reference_on_the_default_mesh():
+    """The same on the default mesh (4 elements per bay with the option), nonlinear Hertz,
+    the implicit step (the default method there), 100 steps: 1e-9."""
+    track = FEDiscreteTrack()
+    assert track.interior_flexibility and track.elements_per_bay == 4
+    model = _bogie(track)
+    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    prof = _profile(2)
+    _compare(model, _start(model, prof, 2), prof, 100, dt, "newmark")
+
+
 def test_kernel_matches_reference_flat_and_offsets():
     """Nonlinear Hertz with loss of contact (a 90 mm x 0.93 mm flat whose impact falls in
     400 RK4 steps) and per-realisation start offsets (the kernel's lane-by-lane wheel
-    positions, the reference one realisation at a time): 1e-9."""
+    positions, the reference one realisation at a time): 1e-9. On the default mesh (4
+    elements per bay with the option)."""
     track = FEDiscreteTrack()
     model = _bogie(track)
     layout = SupportLayout(track.n_sleepers, track.n_sleepers, offsets=True)
