@@ -3,11 +3,11 @@ its time budget.
 
 Reads the durations of a full run (``python -m pytest -q --durations=0 > LOG``), adds up the
 setup, call and teardown of each test, and lists the slowest tests until what is left of
-the run fits ``--budget`` seconds (default 320: the README's test command must stay under
+the run fits ``--budget`` seconds (default 270: the README's test command must stay under
 6 minutes on 2 cores, with room for pytest's start and collection). ``tests/conftest.py``
 marks the listed tests ``slow``; ``python -m pytest -m slow`` runs them.
 
-    python scripts/slow_tests.py LOG [--budget 320] [--scale 1.0]
+    python scripts/slow_tests.py LOG [--budget 270] [--scale 1.0]
 
 ``--scale`` divides the measured times (a run measured on a busier machine: the ratio of its
 wall time to an unloaded one's).
@@ -46,7 +46,7 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("log", type=Path)
-    p.add_argument("--budget", type=float, default=320.0)
+    p.add_argument("--budget", type=float, default=270.0)
     p.add_argument("--scale", type=float, default=1.0)
     p.add_argument("--keep", type=Path, default=LIST, help="existing list, kept (default: ours)")
     args = p.parse_args()
