@@ -75,10 +75,11 @@ SCALE_FLOOR = 1e-9
 """Relative tolerance floor of the comparison (the issue's lowest allowed)."""
 
 
-def reduced(name: str) -> dict:
+def reduced(name: str, table: dict[str, tuple[str, dict]] | None = None) -> dict:
     """The campaign of parity case ``name`` as a dict: two realisations in one chunk, the
-    first value of every sweep key, the overrides."""
-    file, overrides = {**CASES, **CAMPAIGN_CASES}[name]
+    first value of every sweep key, the overrides; ``table``: more cases, as :data:`CASES`
+    (``scripts/f32_errors.py`` adds its own)."""
+    file, overrides = {**CASES, **CAMPAIGN_CASES, **(table or {})}[name]
     with open(CAMPAIGNS / file, "rb") as f:
         d = tomllib.load(f)
     sweeps = d.pop("sweep", None)
@@ -100,9 +101,13 @@ def reduced(name: str) -> dict:
     return d
 
 
-def run(arch: str, names: list[str], out: Path) -> dict[str, float]:
+def run(arch: str, names: list[str], out: Path,
+        table: dict[str, tuple[str, dict]] | None = None,
+        precision: str | None = None) -> dict[str, float]:
     """Run the parity cases on ``arch`` into stores in a temporary folder; save their
-    per-realisation variables to ``out``; return the wall time [s] per case."""
+    per-realisation variables to ``out``; return the wall time [s] per case (``table``: more
+    cases, :func:`reduced`; ``precision``: ``run.precision`` of every case, ``None``: the
+    campaign's)."""
     import ensembles as tr
 
     arrays: dict[str, np.ndarray] = {}
@@ -110,8 +115,8 @@ def run(arch: str, names: list[str], out: Path) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             t0 = time.perf_counter()
-            res = tr.run(tr.load_campaign(reduced(name)), out=Path(tmp) / f"{name}.zarr",
-                         arch=arch)
+            res = tr.run(tr.load_campaign(reduced(name, table)), out=Path(tmp) / f"{name}.zarr",
+                         arch=arch, precision=precision)
             walls[name] = time.perf_counter() - t0
             ds = tr.open_store(res.attrs["store"])
             for var in ds.data_vars:

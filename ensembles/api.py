@@ -105,7 +105,7 @@ def predict(campaign: CampaignLike, figures: str | os.PathLike | None = None) ->
 def run_result(campaign: CampaignLike, out: str | os.PathLike | None = None,
                size: int | None = None, *, arch: str = "auto", threads: int | None = None,
                resume: bool = False, scheduler: str | None = None, allow_large: bool = False,
-               progress: bool | Progress | None = None) -> dict:
+               progress: bool | Progress | None = None, precision: str | None = None) -> dict:
     """The ``taichi-rail run --json`` result of a Monte Carlo run (docs/campaign.md).
 
     Parameters
@@ -122,10 +122,15 @@ def run_result(campaign: CampaignLike, out: str | os.PathLike | None = None,
     allow_large: run beyond the resource budget that is otherwise refused with an estimate.
     progress: ``True`` for progress bars on stderr, or a callback
         ``progress(case_index, done, total)`` in realisation-steps.
+    precision: ``"f64"`` or ``"f32"``: the campaign's ``run.precision`` for every case
+        (refused where f32 is not offered, docs/campaign.md); ``None``: the campaign's own.
+        The kernels of a process run in one precision: a second run in the other needs a
+        new process (:func:`taichi_rail.backend.init`).
     """
     from .runner import run_campaign
+    from .toml_text import with_precision
 
-    parsed = load_campaign(campaign)
+    parsed = with_precision(load_campaign(campaign), precision)
     if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
         raise ModelError("size", size, "an integer >= 1 (realisations per case)")
     if out is None:
@@ -141,7 +146,7 @@ def run_result(campaign: CampaignLike, out: str | os.PathLike | None = None,
 def run(campaign: CampaignLike, out: str | os.PathLike | None = None, size: int | None = None,
         *, arch: str = "auto", threads: int | None = None, resume: bool = False,
         scheduler: str | None = None, allow_large: bool = False,
-        progress: bool | Progress | None = None) -> xr.Dataset:
+        progress: bool | Progress | None = None, precision: str | None = None) -> xr.Dataset:
     """Monte Carlo run of every case (arguments as :func:`run_result`), as a dataset over
     ``(case, wheel)`` with the numbers of ``taichi-rail run --json``, named by their JSON
     path: ``std_estimate`` (pooled σ_P) with ``std_ci95_low`` / ``std_ci95_high`` [N],
@@ -151,10 +156,12 @@ def run(campaign: CampaignLike, out: str | os.PathLike | None = None, size: int 
     (= (σ_MC − σ_pred) / its standard error, as the run's table), and per case
     ``realisations``, ``unstable``, ``dt`` [s], ``timing_*`` [s] and ``output_<name>_<stat>``
     (e.g. ``output_impact_factor_mean``). ``attrs["store"]`` is the store's path:
-    :func:`open_store` opens every realisation, :func:`report` writes the report."""
+    :func:`open_store` opens every realisation, :func:`report` writes the report;
+    ``attrs["precision"]`` the kernels' float precision."""
     return result_dataset(run_result(campaign, out, size, arch=arch, threads=threads,
                                      resume=resume, scheduler=scheduler,
-                                     allow_large=allow_large, progress=progress))
+                                     allow_large=allow_large, progress=progress,
+                                     precision=precision))
 
 
 def open_store(path: str | os.PathLike) -> xr.Dataset:
@@ -236,7 +243,7 @@ def result_dataset(result: Mapping[str, Any]) -> xr.Dataset:
                        if numeric else np.array([repr(v) if not isinstance(v, str) else v
                                                  for v in values], dtype=object))
     attrs = {"campaign": str(result.get("campaign", ""))}
-    for key in ("store", "device"):
+    for key in ("store", "device", "precision"):
         if key in result:
             attrs[key] = str(result[key])
     return xr.Dataset(data, coords=coords, attrs=attrs)

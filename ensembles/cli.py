@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from taichi_rail.errors import ModelError
+from taichi_rail.precision import PRECISIONS
 
 
 def _json_default(obj):
@@ -88,7 +89,7 @@ def cmd_run(args) -> int:
     out = args.out if args.out else default_store_name(campaign.name)  # NAME.zarr here
     result = run_result(campaign, out, args.size, arch=args.arch, threads=args.threads,
                         progress=progress, resume=args.resume, scheduler=args.scheduler,
-                        allow_large=args.allow_large)
+                        allow_large=args.allow_large, precision=args.precision)
     if args.json:
         print(_dump(result))
     else:
@@ -153,6 +154,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="result store (default NAME.zarr)")
     p.add_argument("--arch", choices=("auto", "cpu", "cuda", "vulkan"), default="auto")
     p.add_argument("--threads", type=int, help="CPU threads")
+    p.add_argument("--precision", choices=PRECISIONS,
+                   help="the kernels' float precision (overrides run.precision; f32 only "
+                        "where it is offered, docs/campaign.md)")
     p.add_argument("--size", type=int, help="realisations per case (overrides ensemble.size)")
     p.add_argument("--resume", action="store_true",
                    help="continue an existing store of the same campaign (skips finished "

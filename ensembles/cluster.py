@@ -92,16 +92,17 @@ def run_chunk_task(text: str, case_pos: int, start: int, stop: int, size: int, a
     (``size`` realisations per case) on this worker; returns a
     :class:`~ensembles.chunks.CaseResult`.
 
-    Initialises Taichi on the worker's first task (``arch``, ``threads``) and reuses it, the
-    compiled kernels and the case's plan afterwards (module docstring). ``base``: the folder
-    of relative measured-profile files (``irregularity.file``), which the worker must be able
-    to read at that path.
+    Initialises Taichi on the worker's first task (``arch``, ``threads`` and the campaign's
+    ``run.precision``) and reuses it, the compiled kernels and the case's plan afterwards
+    (module docstring; a worker initialised for the other precision refuses the task).
+    ``base``: the folder of relative measured-profile files (``irregularity.file``), which
+    the worker must be able to read at that path.
     """
     from taichi_rail import backend
 
     with _LOCK:
-        backend.init(arch, threads)
         campaign = _campaign(text, base)
+        backend.init(arch, threads, campaign.precision)
         case = campaign.cases[case_pos]
         return run_case(case, campaign.seed, size=size, realisations=range(start, stop),
                         plan=_plan(text, case_pos, case))

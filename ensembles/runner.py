@@ -99,8 +99,8 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     ----------
     campaign: a parsed campaign (``name``, ``seed``, ``text``, ``cases``).
     out: store path (default ``NAME.zarr`` in the working directory).
-    arch, threads: Taichi backend (:func:`taichi_rail.backend.init`), here or on each Dask
-        worker.
+    arch, threads: Taichi backend (:func:`taichi_rail.backend.init`, with the campaign's
+        ``run.precision``), here or on each Dask worker.
     size: realisations per case, overriding ``ensemble.size``.
     progress: ``True`` for a progress bar per case on stderr (realisations, rate, ETA), or a
         callback ``progress(case_index, done, total)`` in realisation-steps; ``None``/
@@ -147,17 +147,18 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
         store.check_absent(path)
     # the backend first: a new store's layouts may integrate smooth twins (fe-discrete)
     if scheduler is None:
-        settings = backend.init(arch, threads)
+        settings = backend.init(arch, threads, campaign.precision)
         from taichi_rail.kernels import check_supported
 
         for pos, case in enumerate(campaign.cases):  # refused before the store is made
             check_supported(plans[pos].model, case.run.integrator)
         prov = {"arch": f"{arch} ({settings.resolved})", "threads": threads,
-                "scheduler": "local", "device": settings.device}
+                "scheduler": "local", "device": settings.device,
+                "precision": settings.precision}
     else:
         cluster.connect(scheduler).close()  # an unreachable scheduler: refused before the store
         prov = {"arch": arch, "threads": threads, "scheduler": scheduler,
-                "device": f"on the workers of {scheduler}"}
+                "device": f"on the workers of {scheduler}", "precision": campaign.precision}
     if not path.exists():
         layouts = [case_layout(case, size, plan=plans[pos], seed=campaign.seed)
                    for pos, case in enumerate(campaign.cases)]
@@ -202,5 +203,5 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
         if bars is not None:
             bars.close()
     return {"campaign": campaign.name, "store": str(path), "device": prov.get("device", ""),
-            "cases": [case_json(result_from_store(path, pos))
+            "precision": campaign.precision, "cases": [case_json(result_from_store(path, pos))
                       for pos in range(len(campaign.cases))]}

@@ -27,6 +27,7 @@ from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
 from taichi_rail.errors import ModelError
 from taichi_rail.excitation import CLASSED_PSDS, PSD_NAMES, TrackPSD, make_psd
 from taichi_rail.integrators import INTEGRATORS as INTEGRATOR_CLASSES
+from taichi_rail.precision import PRECISIONS, check_precision, f32_refusal
 from taichi_rail.system import System
 from taichi_rail.tracks import TRACK_MODELS, check_defects, make_track, track_class
 from taichi_rail.vehicles import (
@@ -59,7 +60,7 @@ SECTIONS: dict[str, dict[str, Any]] = {
     "irregularity": {"psd": str, "track_class": int, "band": list, "generator": str,
                      "terms": int, "file": str, "offset": (str, int, float)},
     "run": {"speed": NUMBER, "distance": NUMBER, "warmup": NUMBER, "integrator": str,
-            "dt": (str, int, float)},
+            "dt": (str, int, float), "precision": str},
     "ensemble": {"size": int, "chunk": int},
     "analysis": {"exceedance": dict},
     "record": {"histories": int, "every": int},
@@ -90,12 +91,14 @@ class RunSettings:
     """Time-domain settings: ``distance`` travelled [m], ``warmup`` [m] discarded before
     statistics, ``integrator`` ('rk4' | 'zhai' | 'newmark': the campaign's 'auto' resolved
     to the track's :attr:`~taichi_rail.tracks.base.TrackModel.DEFAULT_INTEGRATOR`), ``dt``
-    [s] or 'auto' (the speed is the system's, ``Case.system.speed``)."""
+    [s] or 'auto' (the speed is the system's, ``Case.system.speed``), ``precision`` the
+    kernels' float precision ('f64' | 'f32', :mod:`taichi_rail.precision`)."""
 
     distance: float
     warmup: float
     integrator: str = "rk4"
     dt: float | str = "auto"
+    precision: str = "f64"
 
 
 @dataclass(frozen=True)
@@ -152,6 +155,12 @@ class Campaign:
     text: str
     cases: tuple[Case, ...]
     base: str = ""
+
+    @property
+    def precision(self) -> str:
+        """The kernels' float precision of every case ('f64' | 'f32'; one per campaign:
+        :func:`load_campaign` refuses a mix)."""
+        return self.cases[0].run.precision if self.cases else PRECISIONS[0]
 
     def measured_files(self) -> dict[str, str]:
         """Absolute path -> SHA-256 of every measured level file its cases read."""
@@ -497,6 +506,10 @@ def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None
     if integrator not in INTEGRATORS and integrator != "auto":
         raise CampaignError("run.integrator", integrator,
                             f"'auto' or one of {list(INTEGRATORS)}")
+    try:
+        precision = check_precision("run.precision", run_t.get("precision", PRECISIONS[0]))
+    except ModelError as exc:
+        raise CampaignError(exc.key, exc.value, exc.allowed) from None
     dt = run_t.get("dt", "auto")
     if isinstance(dt, str):
         if dt != "auto":
@@ -533,6 +546,13 @@ def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None
         raise CampaignError(exc.key, exc.value, exc.allowed) from None
     if integrator == "auto":  # the track says which method its cases need
         integrator = track.DEFAULT_INTEGRATOR
+    if precision == "f32":
+        reason = f32_refusal(track.model, integrator, distance)
+        if reason is not None:
+            raise CampaignError("run.precision", precision,
+                                f"'f64' for run.integrator = {integrator!r} on track.model = "
+                                f"{track.model!r}: {reason} (docs/architecture.md, "
+                                "\"Single precision\")")
     measured = None
     if measured_irr is not None:
         measured = _measured(measured_irr, Path.cwd() if base is None else base, system,
@@ -540,7 +560,7 @@ def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None
         psd = measured.psd
     return Case(index=index, sweep=sweep, system=system, psd=psd,
                 irregularity=Irregularity(generator, terms),
-                run=RunSettings(distance, warmup, integrator, dt),
+                run=RunSettings(distance, warmup, integrator, dt, precision),
                 ensemble=EnsembleSettings(size, chunk), exceedance=exceedance,
                 record=RecordSettings(histories, every), raw=raw, defects=defects,
                 measured=measured)
@@ -766,4 +786,9 @@ def load_campaign(source: str | Path, base: str | Path | None = None) -> Campaig
                                   for k, i in zip(keys, index, strict=True))
                 raise CampaignError(exc.key, exc.value, f"{exc.allowed} (in the case of "
                                     f"{where})") from None
+    precisions = sorted({c.run.precision for c in cases})
+    if len(precisions) > 1:
+        raise CampaignError("run.precision", precisions,
+                            "one precision for every case of a campaign (a process runs its "
+                            "kernels in one: run the other in a campaign of its own)")
     return Campaign(name=name, seed=seed, text=text, cases=tuple(cases), base=str(folder))

@@ -54,7 +54,9 @@ the default store name is :func:`default_store_name` of the campaign name.
 Provenance (attributes): ``package``, ``version``, ``campaign`` (name), ``campaign_text``,
 ``campaign_sha256``, ``seed``, ``seeds`` (how realisation inputs are drawn), ``chunk`` (Z),
 ``arch``, ``threads``, ``scheduler`` (of the run that created the store; ``runs`` lists
-every run and resume), ``dt`` and ``integrator`` (JSON lists per case, [s] and names),
+every run and resume), ``precision`` (the kernels' float precision, ``"f64"`` or ``"f32"``:
+the campaign's ``run.precision``; a store without it is f64), ``dt`` and ``integrator``
+(JSON lists per case, [s] and names),
 ``predicted`` (JSON per case index: the frequency-domain prediction or null),
 ``campaign_dir`` (the folder of relative measured-profile files) and ``measured_files``
 (JSON: path -> SHA-256 of each ``irregularity.file``; :func:`check_measured_files` refuses a
@@ -235,7 +237,7 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
     ``history_time``) and the coordinates are written now; the per-realisation arrays are
     created full size with their fill value (no chunk written) and ``done`` all 0. The store
     is built under a temporary name beside ``path`` and renamed into place when complete.
-    ``provenance``: ``arch``, ``threads``, ``scheduler`` of this run.
+    ``provenance``: ``arch``, ``threads``, ``scheduler``, ``precision`` of this run.
     """
     zarr = _zarr()
     path = Path(path)
@@ -280,6 +282,7 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
         "arch": str(provenance.get("arch")), "threads": _json_int(provenance.get("threads")),
         "scheduler": str(provenance.get("scheduler") or "local"),
         "device": str(provenance.get("device") or ""),
+        "precision": str(provenance.get("precision") or "f64"),
         "runs": json.dumps([_run_entry("create", provenance)]),
         "dt": json.dumps([lay.dt for lay in layouts]),
         "integrator": json.dumps([lay.integrator for lay in layouts]),
@@ -331,6 +334,7 @@ def _run_entry(kind: str, provenance: Mapping[str, Any]) -> dict:
             "arch": str(provenance.get("arch")), "threads": provenance.get("threads"),
             "scheduler": str(provenance.get("scheduler") or "local"),
             "device": str(provenance.get("device") or ""),
+            "precision": str(provenance.get("precision") or "f64"),
             "version": taichi_rail.__version__}
 
 

@@ -18,7 +18,10 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from .spec import CampaignError
+from taichi_rail.errors import ModelError
+from taichi_rail.precision import check_precision
+
+from .spec import Campaign, CampaignError, load_campaign, tomllib
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -88,3 +91,36 @@ def to_toml(campaign: Mapping[str, Any]) -> str:
             raise CampaignError(str(section), body, "a table (dict) or an array of tables "
                                                     "(list of dicts)")
     return "\n".join(lines)
+
+
+def with_precision(campaign: Campaign, precision: str | None) -> Campaign:
+    """``campaign`` with ``run.precision = precision`` for every case (the ``--precision``
+    of ``taichi-rail run`` and the ``precision`` keyword of :func:`ensembles.run`):
+    ``campaign`` itself where ``precision`` is ``None`` or already its own, else the
+    campaign parsed again from its TOML text with the key set (the store keeps that text,
+    so a resumed run and every Dask worker run the same precision).
+
+    Raises
+    ------
+    CampaignError
+        For a value other than ``"f64"`` or ``"f32"``, for f32 where it is not offered
+        (:func:`taichi_rail.precision.f32_refusal`), or where a swept ``run.precision``
+        overrides the one asked for.
+    """
+    if precision is None or precision == campaign.precision:
+        return campaign
+    try:
+        check_precision("precision", precision)
+    except ModelError as exc:
+        raise CampaignError(exc.key, exc.value, exc.allowed) from None
+    raw = tomllib.loads(campaign.text)
+    run = raw.setdefault("run", {})
+    if not isinstance(run, dict):
+        raise CampaignError("run", run, "a [run] table")
+    run["precision"] = precision
+    changed = load_campaign(to_toml(raw), base=campaign.base or None)
+    if changed.precision != precision:
+        raise CampaignError("precision", precision,
+                            f"the campaign's swept run.precision = {changed.precision!r}, or "
+                            "no override")
+    return changed

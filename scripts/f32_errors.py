@@ -1,18 +1,18 @@
-"""What single precision would cost: the parity cases in f32 against f64, on the CPU.
+"""What single precision costs: the parity cases in f32 against f64, on the CPU.
 
 Consumer GPUs run f64 at 1/16 to 1/64 of their f32 rate and Apple's Metal has no f64, so
-an f32 kernel would be the fast path there. This script measures, before any such mode is
-offered, how far the shipped statistics move: it runs the parity cases
-(:data:`benchmarks.parity.CASES`, small campaigns of the shipped ones) once in f64 and once
-with the whole kernel in f32, and prints per case the largest relative change of σ_P, the
-force maxima, the impact factor ``max / static`` and every other per-realisation variable.
+an f32 kernel is the fast path there. This script measures how far the shipped statistics
+move: it runs the parity cases (:data:`benchmarks.parity.CASES`, small campaigns of the
+shipped ones, and :data:`EXTRA_CASES`) once in f64 and once with ``run.precision = "f32"``,
+and prints per case the largest relative change of σ_P, the force maxima, the impact factor
+``max / static`` and every other per-realisation variable.
 
-How f32 is made (for this measurement only; no campaign key selects it): ``ti.f64`` is
-rebound to ``ti.f32`` before any kernel is built, so every type the kernel builder names
-(scalars, vectors, argument packs, ``default_fp``) is f32, and every float64 array is
-copied to float32 for each launch and back after it. The host side (profiles, plans,
-statistics from the kernel's running sums) stays f64: the numbers measure the kernel's
-arithmetic in f32, which is what a GPU port would change.
+f32 is the production path (docs/architecture.md, "Single precision"): Taichi initialised
+with ``default_fp = ti.f32``, the kernel built for ``ti.f32``, float32 work arrays; the host
+side (profiles, plans, statistics from the kernel's running sums) stays f64. The pairs that
+are offered in f32 (:data:`taichi_rail.precision.F32_PAIRS`) are those this script found
+within :data:`TOLERANCE`, so to measure the others the f32 process lifts the refusal (it
+sets every pair as offered, in that process only).
 
     PYTHONPATH=. python scripts/f32_errors.py [CASE ...] [--json out.json]
 
@@ -26,7 +26,6 @@ import json
 import subprocess
 import sys
 import tempfile
-from dataclasses import fields, is_dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,67 +33,50 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CASES = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark",
                  "bogie-beam-newmark", "flat-fe-newmark", "bridge-newmark"]
+EXTRA_CASES: dict[str, tuple[str, dict]] = {
+    # the (track, integrator) pairs the parity cases leave out, reduced the same way
+    "wagon-rigid-rk4": ("quickstart.toml", {"track.model": "rigid", "run.integrator": "rk4",
+                                            "run.distance": 120.0, "run.warmup": 40.0}),
+    "loco-rigid-rk4": ("quickstart.toml", {"vehicle.preset": "loco-2dof",
+                                           "track.model": "rigid", "run.integrator": "rk4",
+                                           "run.distance": 120.0, "run.warmup": 40.0}),
+    "wagon-masses-zhai": ("quickstart.toml", {"run.integrator": "zhai",
+                                              "run.distance": 120.0, "run.warmup": 40.0}),
+    "bogie-beam-rk4": ("ch5_hertz_linearisation.toml", {"run.integrator": "rk4",
+                                                        "run.distance": 40.0,
+                                                        "run.warmup": 20.0}),
+    "class181-bridge-rk4": ("ch7_impact_factors.toml", {"run.integrator": "rk4",
+                                                        "run.warmup": 1.0,
+                                                        "run.distance": 3.0}),
+    # the quickstart's own length (1400 m) and two between: f32's error grows with the
+    # distance run (docs/architecture.md, "Single precision")
+    "wagon-masses-rk4-long": ("quickstart.toml", {}),
+    "wagon-masses-rk4-400": ("quickstart.toml", {"run.distance": 400.0, "run.warmup": 100.0}),
+    "wagon-masses-rk4-800": ("quickstart.toml", {"run.distance": 800.0, "run.warmup": 200.0}),
+    "wagon-rigid-rk4-long": ("quickstart.toml", {"track.model": "rigid",
+                                                 "run.integrator": "rk4"}),
+    "bridge-track-rk4": ("ch7_track_on_bridge.toml", {"run.integrator": "rk4",
+                                                      "run.warmup": 1.0, "run.distance": 3.0}),
+}
+"""Cases of this script besides :data:`benchmarks.parity.CASES` (same reduction)."""
 TOLERANCE = 1e-3
-"""Relative change below which f32 would be acceptable for a statistic."""
-
-
-def _aligned32(a: np.ndarray) -> np.ndarray:
-    """A float32 copy of ``a`` whose data start on a 64-byte boundary (as the packs')."""
-    buf = np.zeros(a.size + 16, dtype=np.float32)
-    off = (-buf.ctypes.data % 64) // 4
-    out = buf[off:off + a.size].reshape(a.shape)
-    out[...] = a
-    return out
-
-
-def _f32_kernels() -> None:
-    """Rebind ``ti.f64`` to ``ti.f32`` and run every ensemble kernel on float32 copies."""
-    import taichi as ti
-
-    ti.f64 = ti.f32
-    from taichi_rail.kernels import builder, pool
-
-    def cast(data):
-        if data is None or not is_dataclass(data):
-            return data, []
-        changes, back = {}, []
-        for f in fields(data):
-            a = getattr(data, f.name)
-            if isinstance(a, np.ndarray) and a.dtype == np.float64:
-                c = _aligned32(a)
-                changes[f.name] = c
-                back.append((a, c))
-        return replace(data, **changes), back
-
-    original_call = builder.EnsembleKernel.__call__
-    original_pools = pool.PoolLayout.pools
-
-    def pools(self, groups):
-        f, i = original_pools(self, groups)
-        return _aligned32(f), i
-
-    def call(self, state, work, vehicle, wheels, track, excitation, records, scalars,
-             implicit=None):
-        groups = [cast(g) for g in (state, vehicle, wheels, track, excitation, records,
-                                    implicit)]
-        work32 = {k: _aligned32(v) for k, v in work.items()}
-        (s, bs), (v, _), (w, _), (t, bt), (e, _), (r, br), (im, _) = groups
-        original_call(self, s, work32, v, w, t, e, r, scalars, im)
-        for a, c in bs + bt + br:
-            a[...] = c
-        for k in work:
-            work[k][...] = work32[k]
-
-    builder.EnsembleKernel.__call__ = call
-    pool.PoolLayout.pools = pools
+"""Relative change below which f32 is acceptable for a statistic
+(:data:`taichi_rail.precision.TOLERANCE`)."""
+JUDGED = ("sigma_P (ensemble)", "max", "contact_force_peak", "impact factor")
+"""The statistics the verdict is on: σ_P, the force maxima and the impact factor (the
+per-realisation mean of ``P - P_s``, a small number, moves more everywhere)."""
 
 
 def _run(precision: str, cases: list[str], out: Path) -> None:
     if precision == "f32":
-        _f32_kernels()
+        from taichi_rail import precision as policy
+        from taichi_rail.integrators import INTEGRATORS
+        from taichi_rail.tracks import TRACK_MODELS
+
+        policy.F32_PAIRS = frozenset((t, i) for t in TRACK_MODELS for i in INTEGRATORS)
     from benchmarks.parity import run
 
-    run("cpu", cases, out)
+    run("cpu", cases, out, EXTRA_CASES, precision=precision)
 
 
 def _relative(a: np.ndarray, b: np.ndarray) -> float:
@@ -149,9 +131,10 @@ def main(argv: list[str] | None = None) -> int:
                 return done.returncode
         table = compare(files["f64"], files["f32"])
     for case, row in table.items():
-        worst = max(row.values())
+        worst = max(row.get(k, 0.0) for k in JUDGED)
         verdict = "within" if worst <= TOLERANCE else "outside"
-        print(f"{case}: largest relative change {worst:.2e} ({verdict} {TOLERANCE:g})")
+        print(f"{case}: largest relative change of σ_P, maxima, impact factor {worst:.2e} "
+              f"({verdict} {TOLERANCE:g})")
         for var, d in sorted(row.items(), key=lambda kv: -kv[1])[:6]:
             print(f"    {var:28s} {d:.2e}")
     if args.json:

@@ -1,8 +1,10 @@
 """The one place that initialises Taichi (docs/architecture.md, "Three layers").
 
 ``import taichi_rail`` never imports Taichi; kernels call :func:`init` (or :func:`ensure`)
-on first use. Taichi can be initialised only once per process with a given architecture and
-thread count, so a second call with other settings is refused rather than silently ignored.
+on first use. Taichi can be initialised only once per process with a given architecture,
+thread count and float precision, so a second call with other settings is refused rather
+than silently ignored (docs/architecture.md, "Single precision", says why precision is not
+re-initialised in place).
 """
 
 from __future__ import annotations
@@ -12,8 +14,12 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from . import devices
+from .precision import check_precision, numpy_dtype, taichi_type
 
 ARCHS = ("auto", "cpu", "cuda", "vulkan")
 
@@ -31,6 +37,8 @@ class BackendSettings:
     device: the device it runs on, by name (the processor, the CUDA or Vulkan device).
     storage_buffers: the storage buffers a kernel may bind on a Vulkan device
         (``maxPerStageDescriptorStorageBuffers``; ``None``: no such bound, or not known).
+    precision: the kernels' float precision, ``"f64"`` or ``"f32"``
+        (:mod:`taichi_rail.precision`; Taichi's ``default_fp``).
     """
 
     arch: str
@@ -38,6 +46,16 @@ class BackendSettings:
     resolved: str
     device: str = ""
     storage_buffers: int | None = None
+    precision: str = "f64"
+
+    def float_type(self, ti: Any) -> Any:
+        """The kernels' Taichi float type, ``ti.f64`` or ``ti.f32``."""
+        return taichi_type(ti, self.precision)
+
+    @property
+    def float_dtype(self) -> type[np.floating]:
+        """The numpy float type of the kernels' arrays (``float64`` or ``float32``)."""
+        return numpy_dtype(self.precision)
 
     @property
     def gpu_style(self) -> bool:
@@ -68,7 +86,8 @@ class BackendError(RuntimeError):
     """Taichi was already initialised with other settings in this process."""
 
 
-def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
+def init(arch: str = "auto", threads: int | None = None,
+         precision: str = "f64") -> BackendSettings:
     """Initialise Taichi once: fp64 by default, offline kernel cache on.
 
     Parameters
@@ -78,33 +97,43 @@ def init(arch: str = "auto", threads: int | None = None) -> BackendSettings:
         ``"vulkan"`` (Taichi's choice of device, or the one ``TI_VISIBLE_DEVICE`` names;
         it must have f64).
     threads: number of CPU threads (``cpu_max_num_threads``), ``None`` for Taichi's default.
+    precision: the kernels' float precision (:data:`taichi_rail.precision.PRECISIONS`):
+        ``"f64"``, or ``"f32"`` (``default_fp = ti.f32``; the kernels' arrays float32;
+        a Vulkan device then needs no f64).
 
     Returns
     -------
-    The settings in force. Calling again with the same ``threads`` and an ``arch`` that
-    selects the same device (``"auto"`` is the same as what it resolved to) is a no-op.
+    The settings in force. Calling again with the same ``threads`` and ``precision`` and an
+    ``arch`` that selects the same device (``"auto"`` is the same as what it resolved to)
+    is a no-op.
 
     Raises
     ------
-    ValueError: for an unknown ``arch`` or a ``threads`` that is not a positive integer.
+    ValueError: for an unknown ``arch`` or ``precision``, or a ``threads`` that is not a
+        positive integer.
     BackendError: if Taichi was already initialised here with different settings (start a
         new process to change them), or the device asked for is not there (``cuda``
-        without a CUDA device, ``vulkan`` without a Vulkan device with f64).
+        without a CUDA device, ``vulkan`` without a Vulkan device, or in f64 without one
+        with f64).
     """
     global _current
+    check_precision("precision", precision)
     if arch not in ARCHS:
         raise ValueError(f"arch = {arch!r} is not allowed: expected one of {list(ARCHS)}")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int)
                                 or threads < 1):
         raise ValueError(f"threads = {threads!r} is not allowed: expected an integer >= 1")
     if _current is not None:
-        if (_family(_current.arch), _current.threads) != (_family(arch), threads):
+        if ((_family(_current.arch), _current.threads, _current.precision)
+                != (_family(arch), threads, precision)):
             raise BackendError(
                 f"Taichi is already initialised with arch={_current.arch!r}, "
-                f"threads={_current.threads!r}; it cannot be re-initialised with arch={arch!r}, "
-                f"threads={threads!r} in the same process: run in a new process")
+                f"threads={_current.threads!r}, precision={_current.precision!r}; it cannot "
+                f"be re-initialised with arch={arch!r}, threads={threads!r}, "
+                f"precision={precision!r} in the same process (its compiled kernels are "
+                "typed for the first): run in a new process")
         return _current
-    _current = _init_taichi(arch, threads)
+    _current = _init_taichi(arch, threads, precision)
     return _current
 
 
@@ -126,13 +155,15 @@ GPU_BLOCK = 32
 """Threads to a workgroup of the kernel's parallel loop on Vulkan."""
 
 CACHE_TAG = "ticache-2"
+"""Offline-cache directory name of this package's kernel settings (change it with them);
+f32 kernels have their own, ``CACHE_TAG + "-f32"`` (a process of each precision never
+shares a cache entry, whatever Taichi's key holds)."""
 
 CPU_BLOCK = 4
 """Iterations (packs of realisations) per task of the kernel's parallel loop on the CPU."""
-"""Offline-cache directory name of this package's kernel settings (change it with them)."""
 
 
-def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
+def _init_taichi(arch: str, threads: int | None, precision: str = "f64") -> BackendSettings:
     # Taichi prints a banner at import and "Starting on arch=..." at init, both to stdout:
     # keep stdout clean for machine-readable output (``run --json``). The banner is switched
     # off by its environment variable (redirecting the import would make Taichi believe it
@@ -140,7 +171,7 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     family = _family(arch)
     vulkan = None
     if family == "vulkan":
-        vulkan = _vulkan_device(arch)
+        vulkan = _vulkan_device(arch, needs_f64=precision == "f64")
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
 
@@ -151,7 +182,7 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
     # 64 realisations, 1.0 -> 1.96 cores, 3.6e4 -> 7.1e4 realisation-steps/s; the wagon at
     # 4096 unchanged). Taichi's offline cache does not key on that flag, so ours has a
     # directory of its own (unless TI_OFFLINE_CACHE_FILE_PATH says otherwise).
-    kwargs = {"arch": target, "default_fp": ti.f64, "default_ip": ti.i32,
+    kwargs = {"arch": target, "default_fp": taichi_type(ti, precision), "default_ip": ti.i32,
               "offline_cache": True, "log_level": ti.WARN,
               "make_cpu_multithreading_loop": False}
     # cache_loop_invariant_global_vars=False: with it on (Taichi's default), Taichi 1.7.4
@@ -176,8 +207,8 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
         # to a group leaves most of a small ensemble's groups empty
         kwargs["default_gpu_block_dim"] = GPU_BLOCK
     if not os.environ.get("TI_OFFLINE_CACHE_FILE_PATH"):
-        kwargs["offline_cache_file_path"] = str(Path.home() / ".cache" / "taichi-rail"
-                                                / CACHE_TAG)
+        tag = CACHE_TAG if precision == "f64" else f"{CACHE_TAG}-{precision}"
+        kwargs["offline_cache_file_path"] = str(Path.home() / ".cache" / "taichi-rail" / tag)
     if threads is not None:
         kwargs["cpu_max_num_threads"] = threads
     with contextlib.redirect_stdout(sys.stderr):
@@ -191,13 +222,13 @@ def _init_taichi(arch: str, threads: int | None) -> BackendSettings:
               "vulkan": lambda: vulkan.name}.get(resolved, devices.cpu_name)()
     buffers = (vulkan.storage_buffers or None) if resolved == "vulkan" else None
     return BackendSettings(arch=arch, threads=threads, resolved=resolved, device=device,
-                           storage_buffers=buffers)
+                           storage_buffers=buffers, precision=precision)
 
 
-def _vulkan_device(arch: str) -> devices.VulkanDevice:
+def _vulkan_device(arch: str, needs_f64: bool = True) -> devices.VulkanDevice:
     """The Vulkan device Taichi will run on for ``arch`` (``"vulkan"``, or ``"auto"`` that
     chose Vulkan: then the hardware device, named to Taichi by ``TI_VISIBLE_DEVICE`` unless
-    that is set); refused without f64 (every kernel here is f64)."""
+    that is set); refused without f64 when ``needs_f64`` (the f64 kernels)."""
     if arch == "auto" and not os.environ.get("TI_VISIBLE_DEVICE", "").strip():
         dev = devices.hardware_vulkan_device()
         os.environ["TI_VISIBLE_DEVICE"] = str(dev.index)
@@ -207,9 +238,9 @@ def _vulkan_device(arch: str) -> devices.VulkanDevice:
         raise BackendError("arch = 'vulkan' was asked for but no Vulkan device was found "
                            "(install a Vulkan driver: on Debian, mesa-vulkan-drivers gives "
                            "lavapipe, a software device on the CPU)")
-    if not dev.float64:
+    if needs_f64 and not dev.float64:
         raise BackendError(f"arch = {arch!r}: the Vulkan device {dev.name!r} has no f64 "
-                           "(shaderFloat64), which the kernels need: use --arch cpu")
+                           "(shaderFloat64), which the f64 kernels need: use --arch cpu")
     return dev
 
 

@@ -80,12 +80,22 @@ def padded(R: int, L: int) -> int:
     return -(-R // L) * L
 
 
-def aligned_zeros(shape: tuple[int, ...]) -> np.ndarray:
-    """A C-contiguous float64 array of zeros whose data start on an :data:`ALIGN` boundary."""
+def aligned_zeros(shape: tuple[int, ...], dtype: Any = np.float64) -> np.ndarray:
+    """A C-contiguous array of zeros (``dtype``, float64 by default) whose data start on an
+    :data:`ALIGN` boundary."""
     n = int(np.prod(shape))
-    buf = np.zeros(n + ALIGN // 8)
-    off = (-buf.ctypes.data % ALIGN) // 8
+    size = np.dtype(dtype).itemsize
+    buf = np.zeros(n + ALIGN // size, dtype=dtype)
+    off = (-buf.ctypes.data % ALIGN) // size
     return buf[off:off + n].reshape(shape)
+
+
+def aligned_copy(a: np.ndarray, dtype: Any) -> np.ndarray:
+    """A copy of ``a`` as ``dtype``, C-contiguous, whose data start on an :data:`ALIGN`
+    boundary (an f32 kernel's arrays: the CPU's aligned vector loads segfault otherwise)."""
+    out = aligned_zeros(np.shape(a), dtype)
+    out[...] = a
+    return out
 
 
 def line_columns(cols: int, L: int, rest: int = 1) -> int:
@@ -150,20 +160,21 @@ two hold 33 significant bits each (pi/2 and then the remainder, rounded), so ``n
 either is exact for ``|n| < 2**20``; the third is the rest, rounded to a double."""
 
 
-def poly_cos(ti: Any) -> Any:
+def poly_cos(ti: Any, fp: Any = None) -> Any:
     """``cos(x)`` of an f64 scalar from arithmetic alone, for backends without an f64
     ``cos`` (SPIR-V): ``x = n pi/2 + r`` with ``|r| <= pi/4`` (``n`` rounded, ``r`` by
     :data:`PIO2_PARTS`), then ``+-cos r`` or ``+-sin r`` by ``n mod 4`` from their Taylor
     series (:data:`COS_TERMS` terms, Horner). Measured against numpy's ``cos``: on Vulkan
     (lavapipe) at most 1.1e-16 absolute for ``|x| <= 1000``; on the CPU, whose fast-math
     may regroup the reduction, 3.3e-16 for ``|x| <= 7`` (the wheel flat's ``[0, 2 pi]``)
-    and 9.2e-14 at ``|x|`` near 1000 (``tests/taichi_rail/test_packs.py``)."""
+    and 9.2e-14 at ``|x|`` near 1000 (``tests/taichi_rail/test_packs.py``). ``fp``: the
+    float type (``None``: ``ti.f64``)."""
     import math
 
     c_cos = tuple((-1.0) ** k / math.factorial(2 * k) for k in range(COS_TERMS))
     c_sin = tuple((-1.0) ** k / math.factorial(2 * k + 1) for k in range(COS_TERMS))
     hi, mid, lo = PIO2_PARTS
-    f64 = ti.f64
+    f64 = ti.f64 if fp is None else fp
     TWO_OVER_PI = 0.6366197723675814
 
     @ti.func
@@ -190,7 +201,7 @@ def poly_cos(ti: Any) -> Any:
     return cos_of
 
 
-def pack_functions(ti: Any, L: int, spirv: bool = False) -> SimpleNamespace:
+def pack_functions(ti: Any, L: int, spirv: bool = False, fp: Any = None) -> SimpleNamespace:
     """The Taichi types and functions the kernel and the track hooks use on packs of ``L``.
 
     ``pack_array(ndim)`` the kernel argument type of a pack-layout array (an ndarray of
@@ -201,10 +212,13 @@ def pack_functions(ti: Any, L: int, spirv: bool = False) -> SimpleNamespace:
     columns: the pack; ``i`` compile-time), ``row_at(M, i)`` the same for a run-time ``i``
     and ``set_row(M, i, x)`` / ``set_row_at`` (run-time ``i``); ``splat(x)`` a scalar on
     every realisation;
-    ``vsqrt``/``vcos`` element-wise; ``spirv``: ``vcos`` by :func:`poly_cos` (for
-    Vulkan, which has no f64 ``cos``; the CPU and CUDA keep the library's ``cos``).
+    ``vsqrt``/``vcos`` element-wise; ``spirv``: ``vcos`` by :func:`poly_cos` in f64 (for
+    Vulkan, which has no f64 ``cos``; the CPU and CUDA, and f32 everywhere, keep the
+    library's ``cos``). ``fp``: the kernel's float type, ``fp`` of the namespace (``None``:
+    ``ti.f64``; ``ti.f32`` in a process initialised for f32,
+    :func:`taichi_rail.backend.init`).
     """
-    f64 = ti.f64
+    f64 = ti.f64 if fp is None else fp
     lanes = tuple(range(L))
     vec = ti.types.vector(L, f64)
 
@@ -257,13 +271,13 @@ def pack_functions(ti: Any, L: int, spirv: bool = False) -> SimpleNamespace:
     def vsqrt(x):
         return ti.Vector([ti.sqrt(x[l]) for l in ti.static(lanes)], dt=f64)
 
-    cos_of = poly_cos(ti) if spirv else ti.cos
+    cos_of = poly_cos(ti, f64) if spirv and f64 == ti.f64 else ti.cos
 
     @ti.func
     def vcos(x):
         return ti.Vector([cos_of(x[l]) for l in ti.static(lanes)], dt=f64)
 
-    return SimpleNamespace(L=L, pack_array=pack_array, ld=ld, put=put, add=add, ld4=ld4,
+    return SimpleNamespace(L=L, fp=f64, pack_array=pack_array, ld=ld, put=put, add=add, ld4=ld4,
                            put4=put4, row=row, row_at=row_at, set_row=set_row,
                            set_row_at=set_row_at, splat=splat,
                            vsqrt=vsqrt, vcos=vcos)

@@ -169,7 +169,7 @@ class BandedTrackHook(TrackHook):
         def effective(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
                       imp: ti.template(), out: ti.template()):
             if ti.static(nt > 0):
-                accel(u, ud, r, ti.Matrix.zero(ti.f64, nw, L), xs, track, out)
+                accel(u, ud, r, ti.Matrix.zero(pk.fp, nw, L), xs, track, out)
                 solve(out, r, imp.track_factor)
 
         @ti.func

@@ -9,6 +9,11 @@ Everything compile-time (DOF counts, bandwidths, wheels, which DOFs the wheels s
 vehicle matrices' sparsity, Hertz law, integrator, pack size ``L``) is a Python constant
 there, so the small vehicle matrix-vector products and the band offsets unroll; the loops
 over DOFs do not. A kernel is compiled once per shape (and cached on disk by Taichi).
+
+The float type is the process's (:attr:`taichi_rail.backend.BackendSettings.precision`,
+``pk.fp``): the same kernel body compiles for f64 or, with ``run.precision = "f32"``, for
+f32; an f32 kernel is handed aligned float32 copies of the host's float64 arrays
+(:mod:`taichi_rail.kernels.cast`), and what it writes is copied back.
 """
 
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
@@ -26,6 +31,7 @@ from ..integrators import Integrator, get_integrator
 from ..packs import check_pack, pack_functions
 from ..records import ABOVE, COUNT, LOSS, MAX, MIN, RAIL_MAX, SUM, SUMSQ, UPCROSS
 from .banded import BandedTrackHook
+from .cast import KernelArrays
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
@@ -61,11 +67,15 @@ class EnsembleKernel:
         one unused element each, and every array is in its group's pack).
     compiled: the kernels made so far, by layout (one in practice: the layout follows
         from the compile-time shape).
+    dtype: the numpy float type of the kernel's arrays (``float64``; ``float32`` in an f32
+        process: the arrays are then cast around each launch, :mod:`~taichi_rail.kernels.
+        cast`).
     """
 
     def __init__(self, make: Any, types: SimpleNamespace, work: tuple[str, ...],
-                 pooled: bool) -> None:
+                 pooled: bool, dtype: Any = np.float64) -> None:
         self.make, self.types, self.work, self.pooled = make, types, work, pooled
+        self.dtype = np.dtype(dtype)
         self.compiled: dict[PoolLayout, Any] = {}
 
     def __call__(self, state: StateData, work: dict[str, np.ndarray], vehicle: VehicleData,
@@ -80,7 +90,28 @@ class EnsembleKernel:
         every packed array. The collector is therefore paused during the launch (nothing is
         promoted to an old generation meanwhile) and the young generations are collected
         after it (~0.02 ms), which frees them at once.
+
+        An f32 kernel (:attr:`dtype`) runs on aligned float32 copies of the float arrays;
+        the state, work and record arrays are copied back into the given ones after it.
         """
+        if self.dtype != np.float64:
+            cast = KernelArrays(self.dtype)
+            groups = [cast.group(g) for g in (state, vehicle, wheels, track, excitation,
+                                              records, implicit)]
+            work32 = cast.work(work)
+            self._launch(*groups[:6], work32, scalars, groups[6])
+            cast.copy_back(state, groups[0])
+            cast.copy_back(records, groups[5])
+            for name, a in work.items():
+                a[...] = work32[name]
+            return
+        self._launch(state, vehicle, wheels, track, excitation, records, work, scalars,
+                     implicit)
+
+    def _launch(self, state: StateData, vehicle: VehicleData, wheels: WheelData, track: Any,
+                excitation: ExcitationData, records: RecordData, work: dict[str, np.ndarray],
+                scalars: KernelScalars, implicit: ImplicitData | None) -> None:
+        """One launch on arrays of the kernel's dtype (:meth:`__call__`)."""
         import taichi as ti
 
         T = self.types
@@ -90,7 +121,7 @@ class EnsembleKernel:
         kernel = self.compiled.get(layout)
         if kernel is None:
             kernel = self.compiled[layout] = self.make(layout)
-        pool_f64, pool_i32 = layout.pools(groups)
+        pool_f64, pool_i32 = layout.pools(groups, self.dtype)
         enabled = gc.isenabled()
         gc.disable()
         try:
@@ -102,7 +133,7 @@ class EnsembleKernel:
             # there (copied back: zeros, or another array's values when it was not aligned),
             # while direct stores at constant indices did land; every other numpy argument
             # comes back right. Its values are stored, not computed: no bit changes
-            history = ti.ndarray(dtype=ti.f64, shape=records.history.shape)
+            history = ti.ndarray(dtype=T.fp, shape=records.history.shape)
             history.from_numpy(records.history)
             kept = replace(records, history=history)
             kernel(state.argpack(T.state), T.work(**work), model, kept.argpack(T.records),
@@ -155,7 +186,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
         pattern_w = tuple(tuple(range(nw)) for _ in range(nv))
     L = shape.pack
-    pk = pack_functions(ti, L, spirv=settings.spirv)
+    pk = pack_functions(ti, L, spirv=settings.spirv, fp=settings.float_type(ti))
     ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
     row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
     splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
@@ -165,7 +196,10 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     interior = bool(getattr(hook, "interior_flexibility", False)) and not prescribed
     local = hook.local_function(ti, pk) if interior else None
     wbay = hook.window_bay
-    f64 = ti.f64
+    f64 = pk.fp  # the kernel's float type: ti.f64, or ti.f32 in an f32 process
+    # a positive floor of a Newton step's slope that the float type holds (1e-300 is 0 in
+    # f32, which would make 0 / 0 at a zero compression)
+    tiny = 1e-300 if f64 == ti.f64 else 1e-30
     integ = shape.integrator
     implicit = integ.implicit
     pooled = shape.pooled
@@ -177,7 +211,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         excitation=ExcitationData.taichi_type(ti, pk, pooled=pooled),
         implicit=ImplicitData.taichi_type(ti, pk, pooled=pooled) if implicit else None,
         records=RecordData.taichi_type(ti, pk),
-        work=ti.types.argpack(**{name: pk.pack_array(2) for name in integ.work}))
+        work=ti.types.argpack(**{name: pk.pack_array(2) for name in integ.work}), fp=f64)
     # nested in one argument pack: Taichi 1.7.4 mixes up the ndarrays of two top-level
     # argument packs that have a member of the same name, not those of nested ones. The
     # model's constant arrays travel in two pools (taichi_rail.kernels.pool: Vulkan binds
@@ -283,7 +317,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
             for _ in ti.static(range(SERIES_ITERATIONS)):
                 w2 = w * w
                 h = w2 + a * w2 * w - dd
-                hp = ti.max(2.0 * w + 3.0 * a * w2, 1e-300)
+                hp = ti.max(2.0 * w + 3.0 * a * w2, tiny)
                 w = w - h / hp
             Pj = cH * w * w * w
         return Pj
@@ -466,7 +500,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
         return kernel
 
-    return EnsembleKernel(make, types, integ.work, pooled)
+    return EnsembleKernel(make, types, integ.work, pooled, settings.float_dtype)
 
 
 def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,

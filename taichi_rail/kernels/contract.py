@@ -23,10 +23,13 @@ from ..integrators import Integrator
 from ..packs import to_packs
 
 KINDS = ("f64", "i32", "pack")
-"""Kinds of a kernel field: float64 or int32 ndarrays, or ``pack``: a per-realisation
-float64 array, public layout ``(R, ...)``, given to the kernel in the pack layout
+"""Kinds of a kernel field: float or int32 ndarrays, or ``pack``: a per-realisation
+float array, public layout ``(R, ...)``, given to the kernel in the pack layout
 ``(R / L, ..., L)`` of :mod:`taichi_rail.packs`. Scalars are not fields of an argument
-pack (:class:`KernelScalars`)."""
+pack (:class:`KernelScalars`). The float kinds are float64 on the host; in the kernel they
+have the process's float type (``pk.fp``: f64, or f32 for ``run.precision = "f32"``,
+:mod:`taichi_rail.precision`), and :class:`~taichi_rail.kernels.builder.EnsembleKernel`
+hands an f32 kernel aligned float32 copies."""
 
 def kernel_field(kind: str, ndim: int) -> Any:
     """A :class:`KernelData` field of ``kind`` (:data:`KINDS`) with ``ndim >= 1`` array axes
@@ -66,7 +69,7 @@ class KernelData:
             if kind == "pack":
                 members[f.name] = pk.pack_array(ndim)
             else:
-                members[f.name] = ti.types.ndarray(dtype=ti.f64 if kind == "f64" else ti.i32,
+                members[f.name] = ti.types.ndarray(dtype=pk.fp if kind == "f64" else ti.i32,
                                                    ndim=ndim)
         return ti.types.argpack(**members) if members else None
 

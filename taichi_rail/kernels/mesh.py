@@ -167,7 +167,7 @@ class MeshTrackHook(TrackHook):
         damped = self.damped
         pads, seq, mutable = self.pads, self.sequence, self.mutable_support
         lanes_, ocol, L = self.offsets, self.offset_column, pk.L
-        f64_ = ti.f64
+        f64_ = pk.fp  # the kernel's float type (f64, or f32: taichi_rail.precision)
         ld, put, add, splat = pk.ld, pk.put, pk.add, pk.splat
 
         @ti.func

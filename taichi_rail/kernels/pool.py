@@ -25,6 +25,8 @@ from typing import Any
 
 import numpy as np
 
+from ..packs import aligned_zeros
+
 POOLED_KINDS = ("f64", "i32")
 """Kinds of a model group's field that travel in the pools (``pack`` fields do not)."""
 
@@ -85,10 +87,13 @@ class PoolLayout:
                 sizes[kind] += int(np.prod(shape, dtype=np.int64))
         return cls(tuple(entries), (max(sizes["f64"], 1), max(sizes["i32"], 1)))
 
-    def pools(self, groups: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    def pools(self, groups: dict[str, Any], dtype: Any = np.float64
+              ) -> tuple[np.ndarray, np.ndarray]:
         """The ``f64`` and ``i32`` pools holding the fields of ``groups`` (as given to
-        :meth:`of`; their shapes must be this layout's)."""
-        out = {"f64": np.zeros(self.sizes[0], dtype=np.float64),
+        :meth:`of`; their shapes must be this layout's); ``dtype``: the float pool's
+        (the kernel's float type: float32 in an f32 process, 64-byte aligned there)."""
+        out = {"f64": (np.zeros(self.sizes[0], dtype=np.float64) if dtype == np.float64
+                       else aligned_zeros((self.sizes[0],), dtype)),
                "i32": np.zeros(self.sizes[1], dtype=np.int32)}
         for e in self.entries:
             a = np.asarray(getattr(groups[e.group], e.name))
