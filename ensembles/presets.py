@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from taichi_rail.excitation import CLASSED_PSDS, GERMAN_AV, make_psd
+from taichi_rail.precision import F32_MAX_DISTANCE, F32_PAIRS, PRECISIONS
 from taichi_rail.tracks import TRACK_MODELS
 from taichi_rail.vehicles import (
     MOVING_FORCE_LISTS,
@@ -17,7 +18,8 @@ def catalogue() -> dict:
     """Vehicles (parameters, units, source, static wheel loads), tracks and PSDs (constants,
     band [rad/m] and variance over the band [m²], per class where classed), and the compute
     devices (:func:`taichi_rail.devices.describe`: the CPU, a CUDA device, the Vulkan devices
-    and what ``--arch auto`` picks)."""
+    and what ``--arch auto`` picks) and where ``run.precision = "f32"`` is offered
+    (:func:`precision_catalogue`)."""
     vehicles = {}
     for name, preset in VEHICLE_PRESETS.items():
         model = assemble_train(preset.build())
@@ -54,7 +56,16 @@ def catalogue() -> dict:
         psds[name] = make_psd(name).describe()
     from taichi_rail.devices import describe
 
-    return {"vehicles": vehicles, "tracks": tracks, "psds": psds, "devices": describe()}
+    return {"vehicles": vehicles, "tracks": tracks, "psds": psds, "devices": describe(),
+            "precision": precision_catalogue()}
+
+
+def precision_catalogue() -> dict:
+    """``run.precision``'s values and where ``"f32"`` is offered (:mod:`taichi_rail.precision`):
+    ``values``, ``f32_pairs`` ([track, integrator] lists) and ``f32_max_distance`` [m]."""
+    return {"values": list(PRECISIONS),
+            "f32_pairs": [list(p) for p in sorted(F32_PAIRS)],
+            "f32_max_distance": F32_MAX_DISTANCE}
 
 
 def format_catalogue(cat: dict) -> str:
@@ -93,4 +104,10 @@ def format_catalogue(cat: dict) -> str:
                          f"{f64})")
         if not dev["vulkan"]:
             lines.append("  vulkan       none")
+    prec = cat.get("precision")
+    if prec:
+        pairs = ", ".join(f"{i} on {t}" for t, i in prec["f32_pairs"])
+        lines.append(f"Precision (run.precision, --precision): {' or '.join(prec['values'])}; "
+                     f"f32 for {pairs}, run.distance <= {prec['f32_max_distance']:g} m "
+                     "(needs no f64 on a Vulkan device)")
     return "\n".join(lines)
