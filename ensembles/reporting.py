@@ -118,7 +118,8 @@ def write_report(path: str | Path, out: str | Path) -> Path:
     lines = [f"# Campaign `{campaign.name}`", "",
              f"Store `{path}`; taichi-rail {attrs.get('version')}; seed {attrs.get('seed')}; "
              f"campaign SHA-256 `{attrs.get('campaign_sha256')}`.", "",
-             f"Created with arch `{attrs.get('arch')}`, threads "
+             f"Created with arch `{attrs.get('arch')}`, precision "
+             f"`{attrs.get('precision', 'f64')}`, threads "
              f"{'default' if attrs.get('threads') in (None, -1) else attrs.get('threads')}, "
              f"scheduler `{attrs.get('scheduler')}`; {len(json.loads(attrs.get('runs', '[]')))}"
              f" run(s) (create + resumes); store chunk {attrs.get('chunk')} realisations.", ""]
