@@ -55,6 +55,10 @@ EXTRA_CASES: dict[str, tuple[str, dict]] = {
     "wagon-masses-rk4-800": ("quickstart.toml", {"run.distance": 800.0, "run.warmup": 200.0}),
     "wagon-rigid-rk4-long": ("quickstart.toml", {"track.model": "rigid",
                                                  "run.integrator": "rk4"}),
+    # a moving window over random supports: the kernel shifts the supports with the mesh
+    "window-supports-fe-rk4": ("ch6_long_run_window.toml", {
+        "run.integrator": "rk4", "run.warmup": 5.0, "run.distance": 20.0,
+        "defect.position": 30.0, "track.ballast_cov": 0.3}),
     "bridge-track-rk4": ("ch7_track_on_bridge.toml", {"run.integrator": "rk4",
                                                       "run.warmup": 1.0, "run.distance": 3.0}),
 }

@@ -92,7 +92,8 @@ class EnsembleKernel:
         after it (~0.02 ms), which frees them at once.
 
         An f32 kernel (:attr:`dtype`) runs on aligned float32 copies of the float arrays;
-        the state, work and record arrays are copied back into the given ones after it.
+        the state, work and record arrays and the track's per-realisation arrays (a moving
+        window shifts its supports) are copied back into the given ones after it.
         """
         if self.dtype != np.float64:
             cast = KernelArrays(self.dtype)
@@ -102,6 +103,7 @@ class EnsembleKernel:
             self._launch(*groups[:6], work32, scalars, groups[6])
             cast.copy_back(state, groups[0])
             cast.copy_back(records, groups[5])
+            cast.copy_back(track, groups[3], pack_only=True)  # a moving window's supports
             for name, a in work.items():
                 a[...] = work32[name]
             return

@@ -7,8 +7,9 @@ layout of :mod:`taichi_rail.packs`, statistics from the records). An f32 kernel
 each launch, a copy of every float64 array of its argument groups as float32, C-contiguous
 and 64-byte aligned (:func:`taichi_rail.packs.aligned_copy`: the CPU backend loads an
 ``L``-vector with an aligned vector load, and segfaults on a misaligned array); what the
-kernel writes (the state, the work and the record arrays) is copied back after it. Integer
-arrays and ``None`` groups pass unchanged.
+kernel writes (the state, the work and the record arrays, and the track's per-realisation
+arrays: a moving window shifts its random supports with the mesh) is copied back after it.
+Integer arrays and ``None`` groups pass unchanged.
 """
 
 from __future__ import annotations
@@ -52,10 +53,13 @@ class KernelArrays:
         return {name: self.array(a) for name, a in work.items()}
 
     @staticmethod
-    def copy_back(host: Any, kernel: Any) -> None:
+    def copy_back(host: Any, kernel: Any, pack_only: bool = False) -> None:
         """Write the arrays of the cast group ``kernel`` back into the host group ``host``
-        (float64, in place) where :meth:`group` copied them."""
+        (float64, in place) where :meth:`group` copied them; ``pack_only``: only its
+        per-realisation (``pack``) fields."""
         for f in fields(host):
+            if pack_only and f.metadata.get("kind") != "pack":
+                continue
             a, b = getattr(host, f.name), getattr(kernel, f.name)
             if isinstance(a, np.ndarray) and b is not a:
                 a[...] = b

@@ -3,8 +3,8 @@ wagon on discrete masses (a reduced quickstart) and the bogie with a wheel flat 
 fe-discrete, both RK4 (docs/architecture.md, "Single precision": within 1e-3 relative on
 σ_P and the maxima). A process runs one precision (taichi_rail.backend), so the f32 runs
 are in a fresh process and the f64 runs in this one; the run JSON and the store record the
-precision of each. The fe-discrete case compiles its f32 kernel for about 10 s (cold): it
-is in the slow suite."""
+precision of each. The fe-discrete cases (a wheel flat; a moving window over random
+supports) take 20 to 60 s: they are in the slow suite."""
 
 from __future__ import annotations
 
@@ -29,7 +29,13 @@ def campaigns() -> dict[str, dict]:
     wagon["run"].update(distance=80.0, warmup=20.0)
     flat = reduced("flat-fe-rk4")
     flat["run"].update(distance=2.0, warmup=1.0)
-    return {"wagon-masses": wagon, "flat-fe": flat}
+    # a moving window over random supports: the kernel shifts the supports, which must come
+    # back from the f32 copies (without that, 0.16 off: docs/architecture.md)
+    window = reduced("ch6-long-window")
+    window["run"].update(integrator="rk4", distance=20.0, warmup=5.0)
+    window["track"]["ballast_cov"] = 0.3
+    window["defect"][0]["position"] = 30.0
+    return {"wagon-masses": wagon, "flat-fe": flat, "window-fe": window}
 
 
 def run_all(precision: str, folder: Path, names: list[str]) -> dict[str, dict]:
@@ -64,7 +70,8 @@ def _f32_in_a_fresh_process(tmp_path: Path, names: list[str]) -> dict[str, dict]
 
 
 @pytest.mark.parametrize("name", ["wagon-masses",
-                                  pytest.param("flat-fe", marks=pytest.mark.slow)])
+                                  pytest.param("flat-fe", marks=pytest.mark.slow),
+                                  pytest.param("window-fe", marks=pytest.mark.slow)])
 def test_f32_within_1e3_of_f64_and_recorded(tmp_path, recwarn, name):
     b = _f32_in_a_fresh_process(tmp_path, [name])[name]
     a = run_all("f64", tmp_path, [name])[name]

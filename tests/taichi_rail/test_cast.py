@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from taichi_rail.kernels.cast import KernelArrays
-from taichi_rail.kernels.contract import StateData, WheelData
+from taichi_rail.kernels.contract import ExcitationData, StateData, WheelData
 from taichi_rail.packs import ALIGN, aligned_copy, aligned_zeros
 
 
@@ -44,3 +44,17 @@ def test_groups_cast_and_copy_back():
     work = {"k1": np.ones((2, 3, 8))}
     w = cast.work(work)
     assert w["k1"].dtype == np.float32 and w["k1"].ctypes.data % ALIGN == 0
+
+
+def test_copy_back_of_the_per_realisation_fields_only():
+    # a moving window shifts the track's random supports (a pack field) in the kernel; the
+    # constants stay the host's own float64 values
+    cast = KernelArrays(np.float32)
+    host = ExcitationData(profile=np.full((2, 5), 0.1), flat_phase=np.zeros((2, 1)),
+                          flat_shape=np.full((1, 5), 0.1))
+    kernel = cast.group(host)
+    kernel.profile[...] = 0.5
+    kernel.flat_shape[...] = 0.5
+    cast.copy_back(host, kernel, pack_only=True)
+    assert np.all(host.profile == 0.5)
+    assert np.all(host.flat_shape == 0.1)
