@@ -87,6 +87,7 @@ from taichi_rail.integrators import (
     get_integrator,
     system_step_bound,
 )
+from taichi_rail.precision import f32_steps_refusal
 from taichi_rail.records import RECORD_FOREVER
 from taichi_rail.system import LinearSystem, assemble
 from taichi_rail.tracks import TRACK_MODELS, check_defects
@@ -267,6 +268,7 @@ def plan_case(case) -> CasePlan:
         dt, choice = _time_step(case, model, lin)
         steps = math.ceil(run.distance / (c * dt) - 1e-9)
         _check_measured(case, model.wheel_x, steps * c * dt)
+        _check_precision(case, steps)
         return CasePlan(model, lin, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9),
                         RECORD_FOREVER, track.model, -float(run.warmup), sites.flat_origin,
                         sites.joint_origin, defects=defects,
@@ -283,6 +285,7 @@ def plan_case(case) -> CasePlan:
     dt, choice = _time_step(case, model, None)
     steps = math.ceil(run.distance / (c * dt) - 1e-9)
     _check_measured(case, wx, steps * c * dt)
+    _check_precision(case, steps)
     record_from = math.ceil(run.warmup / (c * dt) - 1e-9)
     record_to = RECORD_FOREVER
     sites = track.defect_sites(wx, x_lead0, run.warmup, run.distance, defects)
@@ -320,6 +323,18 @@ def check_defect_combinations(train, track, defects: Defects) -> None:
         raise ModelError("track.start_offset", "uniform",
                          "a fixed offset with a wheel flat (its defect.phase = 'uniform' "
                          "already places the impact anywhere in the bay)")
+
+
+def _check_precision(case, steps: int) -> None:
+    """``run.precision = "f32"`` only over the steps measured within 1e-3 of f64
+    (:func:`taichi_rail.precision.f32_steps_refusal`; ModelError otherwise)."""
+    if getattr(case.run, "precision", "f64") != "f32":
+        return
+    reason = f32_steps_refusal(steps)
+    if reason is not None:
+        raise ModelError("run.precision", "f32",
+                         f"'f64' for this case: {reason} (docs/architecture.md, "
+                         "\"Single precision\")")
 
 
 def _check_measured(case, wheel_x: np.ndarray, travel: float) -> None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from taichi_rail.excitation import CLASSED_PSDS, GERMAN_AV, make_psd
-from taichi_rail.precision import F32_MAX_DISTANCE, F32_PAIRS, PRECISIONS
+from taichi_rail.precision import F32_MAX_STEPS, F32_PAIRS, PRECISIONS
 from taichi_rail.tracks import TRACK_MODELS
 from taichi_rail.vehicles import (
     MOVING_FORCE_LISTS,
@@ -62,10 +62,10 @@ def catalogue() -> dict:
 
 def precision_catalogue() -> dict:
     """``run.precision``'s values and where ``"f32"`` is offered (:mod:`taichi_rail.precision`):
-    ``values``, ``f32_pairs`` ([track, integrator] lists) and ``f32_max_distance`` [m]."""
+    ``values``, ``f32_pairs`` ([track, integrator] lists) and ``f32_max_steps``."""
     return {"values": list(PRECISIONS),
             "f32_pairs": [list(p) for p in sorted(F32_PAIRS)],
-            "f32_max_distance": F32_MAX_DISTANCE}
+            "f32_max_steps": F32_MAX_STEPS}
 
 
 def format_catalogue(cat: dict) -> str:
@@ -108,6 +108,6 @@ def format_catalogue(cat: dict) -> str:
     if prec:
         pairs = ", ".join(f"{i} on {t}" for t, i in prec["f32_pairs"])
         lines.append(f"Precision (run.precision, --precision): {' or '.join(prec['values'])}; "
-                     f"f32 for {pairs}, run.distance <= {prec['f32_max_distance']:g} m "
+                     f"f32 for {pairs}, up to {prec['f32_max_steps']} time steps "
                      "(needs no f64 on a Vulkan device)")
     return "\n".join(lines)

@@ -547,7 +547,7 @@ def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None
     if integrator == "auto":  # the track says which method its cases need
         integrator = track.DEFAULT_INTEGRATOR
     if precision == "f32":
-        reason = f32_refusal(track.model, integrator, distance)
+        reason = f32_refusal(track.model, integrator)
         if reason is not None:
             raise CampaignError("run.precision", precision,
                                 f"'f64' for run.integrator = {integrator!r} on track.model = "

@@ -12,7 +12,7 @@ with ``default_fp = ti.f32``, the kernel built for ``ti.f32``, float32 work arra
 side (profiles, plans, statistics from the kernel's running sums) stays f64. The pairs that
 are offered in f32 (:data:`taichi_rail.precision.F32_PAIRS`) are those this script found
 within :data:`TOLERANCE`, so to measure the others the f32 process lifts the refusal (it
-sets every pair as offered, in that process only).
+sets every pair as offered and any number of steps, in that process only).
 
     PYTHONPATH=. python scripts/f32_errors.py [CASE ...] [--json out.json]
 
@@ -48,8 +48,9 @@ EXTRA_CASES: dict[str, tuple[str, dict]] = {
     "class181-bridge-rk4": ("ch7_impact_factors.toml", {"run.integrator": "rk4",
                                                         "run.warmup": 1.0,
                                                         "run.distance": 3.0}),
-    # the quickstart's own length (1400 m) and two between: f32's error grows with the
-    # distance run (docs/architecture.md, "Single precision")
+    # the quickstart's own length (1400 m), two between and longer ones: without a launch
+    # origin of its own f32's error grew with the distance run (docs/architecture.md,
+    # "Single precision")
     "wagon-masses-rk4-long": ("quickstart.toml", {}),
     "wagon-masses-rk4-400": ("quickstart.toml", {"run.distance": 400.0, "run.warmup": 100.0}),
     "wagon-masses-rk4-800": ("quickstart.toml", {"run.distance": 800.0, "run.warmup": 200.0}),
@@ -59,6 +60,16 @@ EXTRA_CASES: dict[str, tuple[str, dict]] = {
     "window-supports-fe-rk4": ("ch6_long_run_window.toml", {
         "run.integrator": "rk4", "run.warmup": 5.0, "run.distance": 20.0,
         "defect.position": 30.0, "track.ballast_cov": 0.3}),
+    # a wheel flat on a co-moving track over several launches (each f32 launch there has
+    # an origin of its own: the flat's phase moves with it)
+    "flat-masses-rk4": ("ch6_wheel_flat.toml", {"track.model": "discrete-masses",
+                                                "run.integrator": "rk4", "run.warmup": 20.0,
+                                                "run.distance": 300.0}),
+    "wagon-masses-rk4-10km": ("quickstart.toml", {"run.distance": 10000.0}),
+    "flat-masses-rk4-long": ("ch6_wheel_flat.toml", {"track.model": "discrete-masses",
+                                                     "run.integrator": "rk4",
+                                                     "run.warmup": 20.0,
+                                                     "run.distance": 1400.0}),
     "bridge-track-rk4": ("ch7_track_on_bridge.toml", {"run.integrator": "rk4",
                                                       "run.warmup": 1.0, "run.distance": 3.0}),
 }
@@ -78,6 +89,7 @@ def _run(precision: str, cases: list[str], out: Path) -> None:
         from taichi_rail.tracks import TRACK_MODELS
 
         policy.F32_PAIRS = frozenset((t, i) for t in TRACK_MODELS for i in INTEGRATORS)
+        policy.F32_MAX_STEPS = 2**62
     from benchmarks.parity import run
 
     run("cpu", cases, out, EXTRA_CASES, precision=precision)

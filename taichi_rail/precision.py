@@ -9,9 +9,10 @@ stays float64 in both.
 
 ``"f32"`` is offered only for the ``(track model, integrator)`` pairs whose σ_P, force
 maxima and impact factors ``scripts/f32_errors.py`` measured within :data:`TOLERANCE` of
-f64 (:data:`F32_PAIRS`), and for runs of at most :data:`F32_MAX_DISTANCE`: f32's error
-grows with the distance run. Everything else is refused with the measured reason
-(:func:`f32_refusal`). This module does not import Taichi.
+f64 (:data:`F32_PAIRS`), over at most :data:`F32_MAX_STEPS` time steps (the longest runs
+measured within). Everything else is refused with the measured reason: the pair when the
+campaign loads (:func:`f32_refusal`), the steps when a case is planned
+(:func:`f32_steps_refusal`). This module does not import Taichi.
 """
 
 from __future__ import annotations
@@ -38,13 +39,15 @@ F32_PAIRS: frozenset[tuple[str, str]] = frozenset({
 """``(track.model, run.integrator)`` pairs run in f32 within :data:`TOLERANCE` of f64
 (docs/architecture.md has the measured table)."""
 
-F32_MAX_DISTANCE = 400.0
-"""Longest ``run.distance`` [m] offered in f32: the wagon on discrete masses moved σ_P by
-3.1e-4 at 400 m, 1.2e-3 at 800 m and 2.8e-3 at 1400 m (docs/architecture.md)."""
+F32_MAX_STEPS = 130_000
+"""Most time steps of a run offered in f32: the longest runs measured within 1e-3 had
+1.06e5 (the quickstart, 1400 m: σ_P 7.6e-5) and 1.33e5 steps (a wheel flat on discrete
+masses, 300 m: 2.0e-4); the flat over 1400 m (6.2e5 steps) moved σ_P by 1.05e-3
+(docs/architecture.md)."""
 
 REFUSED: dict[tuple[str, str] | str, str] = {
     "newmark": "Newmark's Newton tolerance is below f32 resolution; measured non-finite",
-    "zhai": "Zhai: sigma_P moves 3.3e-3 > 1e-3",
+    "zhai": "Zhai: sigma_P moves 1.2e-3 > 1e-3",
     ("beam-fd", "rk4"): "RK4 on beam-fd: sigma_P moves 8.0 > 1e-3",
     ("bridge", "rk4"): "RK4 on the bridge: sigma_P moves 0.38 > 1e-3",
 }
@@ -60,15 +63,21 @@ def check_precision(key: str, value: Any) -> str:
     return value
 
 
-def f32_refusal(track: str, integrator: str, distance: float = 0.0) -> str | None:
-    """Why ``track`` with ``integrator`` over ``distance`` [m] is not run in f32, or
-    ``None`` if it is (:data:`F32_PAIRS`, :data:`F32_MAX_DISTANCE`)."""
+def f32_refusal(track: str, integrator: str) -> str | None:
+    """Why ``track`` with ``integrator`` is not run in f32, or ``None`` if it is
+    (:data:`F32_PAIRS`)."""
     if (track, integrator) not in F32_PAIRS:
         return REFUSED.get((track, integrator), REFUSED.get(
             integrator, f"{integrator} on {track} is not measured in f32"))
-    if distance > F32_MAX_DISTANCE:
-        return (f"run.distance {distance:g} m > {F32_MAX_DISTANCE:g} m: f32's error grows "
-                "with the distance run (sigma_P moves 1.2e-3 at 800 m)")
+    return None
+
+
+def f32_steps_refusal(steps: int) -> str | None:
+    """Why a run of ``steps`` time steps is not run in f32, or ``None`` if it is
+    (:data:`F32_MAX_STEPS`)."""
+    if steps > F32_MAX_STEPS:
+        return (f"{steps} time steps > {F32_MAX_STEPS}, the longest f32 runs measured "
+                "within 1e-3 (a wheel flat over 6.2e5 steps: sigma_P moves 1.05e-3)")
     return None
 
 

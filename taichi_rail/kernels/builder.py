@@ -45,6 +45,7 @@ from .contract import (
     WheelData,
 )
 from .mesh import MeshTrackHook
+from .origin import launch_steps, rebase
 from .pool import MODEL_GROUPS, POOLED_KINDS, PoolLayout
 
 
@@ -70,12 +71,16 @@ class EnsembleKernel:
     dtype: the numpy float type of the kernel's arrays (``float64``; ``float32`` in an f32
         process: the arrays are then cast around each launch, :mod:`~taichi_rail.kernels.
         cast`).
+    rebase: whether each launch gets an origin of its own (an f32 kernel on a co-moving
+        track, :mod:`taichi_rail.kernels.origin`; launches then run at most
+        :meth:`launch_cap` steps).
     """
 
     def __init__(self, make: Any, types: SimpleNamespace, work: tuple[str, ...],
-                 pooled: bool, dtype: Any = np.float64) -> None:
+                 pooled: bool, dtype: Any = np.float64, rebase: bool = False) -> None:
         self.make, self.types, self.work, self.pooled = make, types, work, pooled
         self.dtype = np.dtype(dtype)
+        self.rebase = bool(rebase)
         self.compiled: dict[PoolLayout, Any] = {}
 
     def __call__(self, state: StateData, work: dict[str, np.ndarray], vehicle: VehicleData,
@@ -96,6 +101,9 @@ class EnsembleKernel:
         window shifts its supports) are copied back into the given ones after it.
         """
         if self.dtype != np.float64:
+            if self.rebase:  # the launch's own origin (host float64, before the casts)
+                scalars, excitation, records = _rebased(scalars, wheels, excitation,
+                                                        records)
             cast = KernelArrays(self.dtype)
             groups = [cast.group(g) for g in (state, vehicle, wheels, track, excitation,
                                               records, implicit)]
@@ -109,6 +117,11 @@ class EnsembleKernel:
             return
         self._launch(state, vehicle, wheels, track, excitation, records, work, scalars,
                      implicit)
+
+    def launch_cap(self, scalars: KernelScalars) -> int | None:
+        """The most steps one launch may run (``None``: no bound): an f32 kernel on a
+        co-moving track, :func:`taichi_rail.kernels.origin.launch_steps`."""
+        return launch_steps(scalars) if self.rebase else None
 
     def _launch(self, state: StateData, vehicle: VehicleData, wheels: WheelData, track: Any,
                 excitation: ExcitationData, records: RecordData, work: dict[str, np.ndarray],
@@ -146,6 +159,12 @@ class EnsembleKernel:
             if enabled:
                 gc.enable()
         gc.collect(1)
+
+
+def _rebased(scalars: KernelScalars, wheels: WheelData, excitation: ExcitationData,
+             records: RecordData) -> tuple[KernelScalars, ExcitationData, RecordData]:
+    """:func:`taichi_rail.kernels.origin.rebase` of a launch."""
+    return rebase(scalars, np.asarray(wheels.x), excitation, records)
 
 
 class KernelModel(NamedTuple):
@@ -502,7 +521,9 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
         return kernel
 
-    return EnsembleKernel(make, types, integ.work, pooled, settings.float_dtype)
+    return EnsembleKernel(make, types, integ.work, pooled, settings.float_dtype,
+                          rebase=settings.precision != "f64" and isinstance(hook,
+                                                                             BandedTrackHook))
 
 
 def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,

@@ -158,6 +158,9 @@ class _Launches:
         them where that cannot be mended (a device without a loop limit, or one step)."""
         key = id(self.kernel)
         segment = _SEGMENTS.get(key, steps) if self.limited else steps
+        cap = self.kernel.launch_cap(self.scalars)  # an f32 kernel's launch origin
+        if cap is not None:
+            segment = min(segment, cap)
         first, done = self.scalars.first, 0
         while done < steps:
             count = min(segment, steps - done)

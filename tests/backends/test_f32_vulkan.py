@@ -1,7 +1,7 @@
 """``run.precision = "f32"`` on Vulkan (lavapipe in CI) against f64 on the CPU: a reduced
 quickstart (the wagon on discrete masses, RK4, 80 m, two realisations), each run in a fresh
 process (one backend and precision per process). Measured on lavapipe: σ_P and the maxima
-within 1.2e-5 of CPU f64, and within 1.1e-5 of CPU f32 with lane pack 1
+within 4.4e-6 of CPU f64, and within 1.5e-5 of CPU f32 with lane pack 1
 (docs/architecture.md, "Single precision"); the test asks for the offered 1e-3."""
 
 from __future__ import annotations

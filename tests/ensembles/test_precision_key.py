@@ -9,11 +9,13 @@ import copy
 
 import pytest
 
+from ensembles.case_plan import plan_case
 from ensembles.cli import main
 from ensembles.spec import CampaignError, load_campaign
 from ensembles.toml_text import to_toml, with_precision
 from taichi_rail import backend
-from taichi_rail.precision import F32_MAX_DISTANCE, F32_PAIRS, f32_refusal
+from taichi_rail.errors import ModelError
+from taichi_rail.precision import F32_MAX_STEPS, F32_PAIRS, f32_refusal, f32_steps_refusal
 
 BASE = {"campaign": {"name": "f32"}, "vehicle": {"preset": "flat-wagon"},
         "track": {"model": "discrete-masses"}, "contact": {"model": "hertz-linear"},
@@ -57,12 +59,11 @@ def test_bad_type_is_refused():
     ({"vehicle": {"preset": "coach-2dof"}, "run": {"integrator": "newmark"}},
      "Newton tolerance is below f32 resolution"),
     ({"vehicle": {"preset": "loco-2dof"}, "track": {"model": "rigid"},
-      "run": {"integrator": "zhai"}}, "3.3e-3"),
+      "run": {"integrator": "zhai"}}, "1.2e-3"),
     ({"run": {"integrator": "zhai"}}, "Zhai"),
     ({"vehicle": {"preset": "bogie-ch5"}, "contact": {"model": "hertz", "c_H": 93.0e9},
       "track": {"model": "beam-fd", "length": 20.0, "nodes": 201},
       "run": {"integrator": "rk4"}}, "beam-fd"),
-    ({"run": {"distance": 800.0, "warmup": 100.0}}, "run.distance 800 m > 400 m"),
 ])
 def test_f32_outside_the_measured_set_is_refused_with_the_reason(edit, reason):
     d = _campaign(precision="f32")
@@ -86,12 +87,25 @@ def test_auto_integrator_of_beam_fd_is_refused_in_f32():
         _load(d)
 
 
-def test_the_policy_refuses_every_unlisted_pair():
-    assert f32_refusal("discrete-masses", "rk4", 120.0) is None
-    assert f32_refusal("discrete-masses", "rk4", F32_MAX_DISTANCE + 1.0) is not None
+def test_the_policy_refuses_every_unlisted_pair_and_long_runs():
+    assert f32_refusal("discrete-masses", "rk4") is None
+    assert f32_steps_refusal(F32_MAX_STEPS) is None
+    assert f32_steps_refusal(F32_MAX_STEPS + 1) is not None
     for track in ("rigid", "discrete-masses", "beam-fd", "fe-discrete", "bridge"):
         for integ in ("rk4", "zhai", "newmark"):
             assert (f32_refusal(track, integ) is None) == ((track, integ) in F32_PAIRS)
+
+
+def test_a_run_longer_than_measured_is_refused_when_planned():
+    # the quickstart's 1400 m (1.06e5 steps) is offered; 5000 m (3.8e5 steps) is not
+    assert plan_case(_load(_campaign(precision="f32", distance=1400.0,
+                                     warmup=400.0)).cases[0]).steps <= F32_MAX_STEPS
+    long = _load(_campaign(precision="f32", distance=5000.0, warmup=400.0)).cases[0]
+    with pytest.raises(ModelError) as err:
+        plan_case(long)
+    assert err.value.key == "run.precision" and "time steps >" in str(err.value)
+    f64 = _load(_campaign(distance=5000.0, warmup=400.0)).cases[0]
+    assert plan_case(f64).steps > F32_MAX_STEPS  # the same case in f64 plans
 
 
 def test_a_sweep_mixing_precisions_is_refused():
@@ -110,9 +124,9 @@ def test_override_sets_the_key_in_the_stored_text():
     assert load_campaign(f32.text).precision == "f32"  # what a resume and a worker parse
     with pytest.raises(CampaignError, match="precision = 'f16'"):
         with_precision(campaign, "f16")
-    long = _load(_campaign(distance=900.0, warmup=100.0))
-    with pytest.raises(CampaignError, match="run.distance 900 m"):
-        with_precision(long, "f32")
+    newmark = _load(_campaign(integrator="newmark"))
+    with pytest.raises(CampaignError, match="Newton tolerance"):
+        with_precision(newmark, "f32")
 
 
 def _write(tmp_path, d: dict) -> str:
@@ -137,6 +151,14 @@ def test_cli_precision_f32_refused_for_newmark_exits_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2
     assert "Newton tolerance is below f32 resolution" in err, err
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_cli_f32_beyond_the_measured_steps_exits_2_before_the_store(tmp_path, capsys):
+    code = main(["run", _write(tmp_path, _campaign(distance=5000.0, warmup=400.0)),
+                 "--precision", "f32", "--out", str(tmp_path / "s.zarr")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "time steps >" in err, err
     assert not (tmp_path / "s.zarr").exists()
 
 
