@@ -20,7 +20,11 @@ The package, by job:
 * :mod:`~taichi_rail.kernels.builder`: the kernel body and its compile-time
   specialisation (:func:`kernel_for`); the integrator's step is spliced in from
   :meth:`taichi_rail.integrators.Integrator.taichi_step`;
-* :mod:`~taichi_rail.kernels.launcher`: :func:`advance`.
+* :mod:`~taichi_rail.kernels.launcher`: :func:`advance`;
+* :mod:`~taichi_rail.kernels.cast` and :mod:`~taichi_rail.kernels.origin`: an f32
+  kernel's float32 arrays around each launch, and the per-launch origin of time and track
+  coordinate on co-moving tracks (``run.precision = "f32"``, :mod:`taichi_rail.precision`;
+  docs/architecture.md, "Single precision").
 
 Every DOF of a pack (vehicle and track) lives in the pack-layout state arrays and in the
 integrator's work arrays (RK4: five stage buffers), loaded and stored as ``L``-vectors
