@@ -43,10 +43,13 @@ CASES: dict[str, tuple[str, dict]] = {
     "flat-fe-rk4": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.warmup": 1.0,
                                             "run.distance": 3.0}),
     "flat-fe-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
-    # the interior flexibility in series with the contact (lavapipe against the CPU:
-    # 1.7e-14 with RK4, 3.8e-14 with Newmark)
-    "flat-fe-flex-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 1.0, "run.distance": 2.0,
-                                                     "track.interior_flexibility": True}),
+    # the two cases above run the default mesh (4 elements per bay with the interior
+    # flexibility in series with the contact; on the thesis mesh with the option lavapipe
+    # agreed with the CPU to 1.7e-14 with RK4, 3.8e-14 with Newmark); this one the thesis
+    # mesh (2 elements per bay, no interior flexibility)
+    "flat-fe-thesis-newmark": ("ch6_wheel_flat.toml", {
+        "run.warmup": 1.0, "run.distance": 2.0, "track.elements_per_bay": 2,
+        "track.interior_flexibility": False}),
     "bridge-newmark": ("ch7_track_on_bridge.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
 }
 """The parity cases (tests/backends/test_backend_parity.py)."""

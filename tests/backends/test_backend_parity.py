@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[2]
 FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark"]
 """The cases of the default test run; the beam and the fixed meshes run in the slow suite
 (one to three minutes each on lavapipe)."""
-SLOW = ["bogie-beam-newmark", "flat-fe-rk4", "flat-fe-newmark", "flat-fe-flex-newmark",
+SLOW = ["bogie-beam-newmark", "flat-fe-rk4", "flat-fe-newmark", "flat-fe-thesis-newmark",
         "bridge-newmark"]
 
 
