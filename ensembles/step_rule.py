@@ -131,16 +131,15 @@ def contact_resonance(model: Any, lin: Any) -> float:
     beam's non-symmetric speed terms are small below its critical speed); on a fixed mesh
     with the leading wheel at mid-mesh, mid-element, each Hertz spring in series with the
     mesh's interior flexibility there where it has one."""
-    k = np.asarray(model.k_H, dtype=float)
     if lin is not None:
         M, _, K = linearised_matrices(lin)
         G = model.contact_gradient()
+        k = np.asarray(model.k_H, dtype=float)
     else:
         positions = fixed_mesh.bound_positions(model)[-1]
         M, _, K = fixed_mesh.linearised_matrices(model, positions, series=True)
         G = _mesh_gradient(model, positions)
-        if model.interior_flexibility:  # the Hertz spring in series with g
-            k = k / (1.0 + model.mesh.flexibility_at(positions) * k)
+        k = fixed_mesh.contact_stiffness(model, positions, series=True)
     w2, phi = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T))
     elastic = w2 > 1e-12 * np.max(np.abs(w2))  # rigid-body and round-off modes store none
     w2, phi = w2[elastic], phi[:, elastic]

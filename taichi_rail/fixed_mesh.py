@@ -389,6 +389,17 @@ def damped_spectral_radius(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> float
     return float(np.max(np.abs(state_eigenvalues(M, C, K))))
 
 
+def contact_stiffness(model: MeshEnsembleModel, positions: np.ndarray,
+                      hertz_factor: float = 1.0, series: bool = False) -> np.ndarray:
+    """The linearised contact springs (n_w,) [N/m] with the wheels at mesh coordinates
+    ``positions`` (n_w,) [m]: ``k = hertz_factor * k_H``; with ``series`` and an interior
+    flexibility ``g`` [m/N] under the wheels, ``k / (1 + g k)``, the two in series."""
+    k = hertz_factor * np.asarray(model.k_H, dtype=float)
+    if series and model.interior_flexibility:
+        k = k / (1.0 + model.mesh.flexibility_at(positions) * k)
+    return k
+
+
 def linearised_matrices(model: MeshEnsembleModel, positions: np.ndarray,
                         hertz_factor: float = 1.0, series: bool = False
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -407,9 +418,7 @@ def linearised_matrices(model: MeshEnsembleModel, positions: np.ndarray,
     K[:nv, :nv], K[nv:, nv:] = model.K_v, m.support_stiffness(np.ones(m.n_s))
     if not model.prescribed:
         dofs, N, _ = m.weights_at(positions)
-        k = hertz_factor * np.asarray(model.k_H, dtype=float)
-        if series and model.interior_flexibility:
-            k = k / (1.0 + m.flexibility_at(positions) * k)
+        k = contact_stiffness(model, positions, hertz_factor, series)
         for j in range(model.n_w):
             e = np.zeros(n)
             e[model.wheel_dofs[j]] = 1.0
