@@ -922,4 +922,38 @@ class FEDiscreteTrack(TrackModel):
                                      f"a dipped-joint apex within [{lo - spec.half_length:.4g}, "
                                      f"{hi + spec.half_length:.4g}] m, where the wheels pass "
                                      "during the recording window")
+        if defects.hung:
+            self._check_hung_sleepers(sx, wheel_x, x_lead0, warmup, distance, defects.hung)
         return DefectSites(flat_origin, joint_origin, record_end, wheel)
+
+    HUNG_REACH_BAYS = 5
+    """A hung sleeper further than this many bays from every sleeper the wheels pass while
+    recording is refused: it does nothing the run records. Measured on the default track
+    (a wheel at rest over sleeper k, static deflection under it): hanging sleeper k + d
+    changes it by 0.75, 0.25, 2.0e-2, 8.1e-5, 1.0e-3, 3.2e-4 for d = 0 … 5 and 2.3e-5,
+    2.1e-7 for d = 6, 7; sleepers 0 and 69 changed a run by 2e-7."""
+
+    def _check_hung_sleepers(self, sx: np.ndarray, wheel_x: np.ndarray, x_lead0: float,
+                             warmup: float, distance: float, hung) -> None:
+        """:class:`ModelError` for a listed hung sleeper (``defect.sleepers``) more than
+        :attr:`HUNG_REACH_BAYS` bays from the sleepers passed while recording (the
+        recording window of a fixed mesh; the wheels' track positions with the moving
+        window, as the drawn ones, :func:`ensembles.case_plan.realisation_inputs`)."""
+        if self.moving_window:
+            lo = x_lead0 + warmup + float(np.min(wheel_x))
+            hi = x_lead0 + distance
+        else:
+            lo, hi = self.recording_window
+        reach = self.HUNG_REACH_BAYS * self.bay
+        for h in hung:
+            if h.sleepers is None:
+                continue
+            far = [k for k in h.sleepers if 0 <= k < sx.size
+                   and not lo - reach <= sx[k] <= hi + reach]
+            if far:
+                first = int(np.searchsorted(sx, lo - reach - 1e-9))
+                last = int(np.searchsorted(sx, hi + reach + 1e-9)) - 1
+                raise ModelError("defect.sleepers", list(h.sleepers),
+                                 f"sleeper indices in [{first}, {last}]: within "
+                                 f"{self.HUNG_REACH_BAYS} bays of the sleepers the wheels pass "
+                                 f"while recording; the run records nothing of {far})")
