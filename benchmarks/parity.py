@@ -46,7 +46,8 @@ CASES: dict[str, tuple[str, dict]] = {
     # the two cases above run the default mesh (4 elements per bay with the interior
     # flexibility in series with the contact; on the thesis mesh with the option lavapipe
     # agreed with the CPU to 1.7e-14 with RK4, 3.8e-14 with Newmark); this one the thesis
-    # mesh (2 elements per bay, no interior flexibility)
+    # mesh (2 elements per bay, no interior flexibility; lavapipe against the CPU: 4.3e-14
+    # in 213 s, where the two default-mesh cases above had not finished after 15 min)
     "flat-fe-thesis-newmark": ("ch6_wheel_flat.toml", {
         "run.warmup": 1.0, "run.distance": 2.0, "track.elements_per_bay": 2,
         "track.interior_flexibility": False}),
