@@ -488,10 +488,8 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
     if d.hung:  # fe-discrete only
         n_seq = track.n_sleepers if layout is None else layout.sequence
         bay = track.bay
-        lo, hi = track.recording_window
-        if plan.model.mesh.window_bay > 0:  # the sleepers passed while recording
-            lo = plan.x_lead0 + case.run.warmup + float(np.min(model.wheel_x))
-            hi = plan.x_lead0 + case.run.distance
+        lo, hi = track.recorded_stretch(model.wheel_x, plan.x_lead0, case.run.warmup,
+                                        case.run.distance)
         sx = bay * (0.5 + np.arange(n_seq))
         inside = np.flatnonzero((sx >= lo) & (sx <= hi))
         support = np.ones((R, n_seq))

@@ -933,17 +933,22 @@ class FEDiscreteTrack(TrackModel):
     changes it by 0.75, 0.25, 2.0e-2, 8.1e-5, 1.0e-3, 3.2e-4 for d = 0 … 5 and 2.3e-5,
     2.1e-7 for d = 6, 7; sleepers 0 and 69 changed a run by 2e-7."""
 
+    def recorded_stretch(self, wheel_x: np.ndarray, x_lead0: float, warmup: float,
+                         distance: float) -> tuple[float, float]:
+        """``(lo, hi)`` [m]: where the sleepers passed while recording lie, in sleeper
+        coordinates (the recording window of a fixed mesh; with the moving window the
+        wheels' track positions from the end of the warm-up to the end of the run)."""
+        if self.moving_window:
+            return x_lead0 + warmup + float(np.min(wheel_x)), x_lead0 + distance
+        return self.recording_window
+
     def _check_hung_sleepers(self, sx: np.ndarray, wheel_x: np.ndarray, x_lead0: float,
                              warmup: float, distance: float, hung) -> None:
         """:class:`ModelError` for a listed hung sleeper (``defect.sleepers``) more than
         :attr:`HUNG_REACH_BAYS` bays from the sleepers passed while recording (the
         recording window of a fixed mesh; the wheels' track positions with the moving
         window, as the drawn ones, :func:`ensembles.case_plan.realisation_inputs`)."""
-        if self.moving_window:
-            lo = x_lead0 + warmup + float(np.min(wheel_x))
-            hi = x_lead0 + distance
-        else:
-            lo, hi = self.recording_window
+        lo, hi = self.recorded_stretch(wheel_x, x_lead0, warmup, distance)
         reach = self.HUNG_REACH_BAYS * self.bay
         for h in hung:
             if h.sleepers is None:
