@@ -76,7 +76,7 @@ def _banded_solve(mats, omega: np.ndarray) -> np.ndarray:
     stiffness is pentadiagonal, so this costs O(n) per frequency instead of O(n³)."""
     from scipy.linalg import solve_banded
 
-    from taichi_rail.banded import bandwidth, to_band
+    from taichi_rail.band_storage import bandwidth, to_band
 
     b = bandwidth(mats.M, mats.C, mats.K)
     S = mats.contact_matrix.astype(complex)

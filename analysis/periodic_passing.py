@@ -91,7 +91,7 @@ import numpy as np
 
 from taichi_rail.errors import ModelError
 from taichi_rail.system import LinearSystem
-from taichi_rail.tracks.mesh import flexibility_coefficients
+from taichi_rail.tracks.fixed_mesh_description import flexibility_coefficients
 
 from .passing_harmonics import (
     SLEEPER_PASSING_MAX_FREQUENCY,

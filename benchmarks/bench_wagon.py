@@ -30,7 +30,7 @@ from taichi_rail import (
     reference,
     vehicle_preset,
 )
-from taichi_rail.initial_state import EnsembleState, build_model
+from taichi_rail.co_moving_model import EnsembleState, build_model
 from taichi_rail.integrators import stable_dt
 from taichi_rail.records import Records
 from taichi_rail.tracks import DiscreteMassTrack

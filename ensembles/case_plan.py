@@ -39,7 +39,7 @@ of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only 
     sleepers drawn uniformly among those inside the recording margins.
 
 * ``fe-discrete`` with ``moving_window = true`` (long runs on discrete track, beyond the
-  thesis): the mesh follows the vehicle by whole bays (:class:`taichi_rail.fixed_mesh.
+  thesis): the mesh follows the vehicle by whole bays (:class:`taichi_rail.fixed_mesh_model.
   FixedMesh`), the vehicle rides mid-window (rear wheel at least ``record_margin`` from the
   window's start), and ``run.warmup``/``run.distance`` are free as on co-moving tracks.
   Wheel flats, dipped joints, hung sleepers and random supports keep their track
@@ -69,7 +69,8 @@ from typing import Any
 
 import numpy as np
 
-from taichi_rail import fixed_mesh
+from taichi_rail import fixed_mesh_model
+from taichi_rail.co_moving_model import ProfileGrid, build_model, catmull_rom
 from taichi_rail.defects import (
     FLAT_COLUMNS,
     DippedJoint,
@@ -80,7 +81,6 @@ from taichi_rail.defects import (
     sample_phase,
 )
 from taichi_rail.errors import ModelError
-from taichi_rail.initial_state import ProfileGrid, build_model, catmull_rom
 from taichi_rail.integrators import (
     DEFAULT_SAFETY,
     check_dt_against,
@@ -211,7 +211,7 @@ def step_bound(plan_model: Any, lin: LinearSystem | None, integrator,
         return math.inf
     if lin is not None:
         return system_step_bound(lin, integrator, hertz_factor)
-    return fixed_mesh.step_bound(plan_model, integrator, hertz_factor)
+    return fixed_mesh_model.step_bound(plan_model, integrator, hertz_factor)
 
 
 def hertz_limit(plan_model: Any, lin: LinearSystem | None, integrator, dt: float) -> float:
@@ -277,7 +277,7 @@ def plan_case(case) -> CasePlan:
                         joint_stretch=sites.joint_stretch)
     wx = _wheel_x(system)
     x_lead0 = track.start_position(wx, run.warmup, run.distance, bool(defects.hung))
-    model = fixed_mesh.build_mesh_model(system, x_lead0=x_lead0)
+    model = fixed_mesh_model.build_mesh_model(system, x_lead0=x_lead0)
     layout = support_layout(track, model.mesh, run.distance, defects)
     if layout is not None:
         model = replace(model, supports=layout)
@@ -346,7 +346,7 @@ def _check_measured(case, wheel_x: np.ndarray, travel: float) -> None:
 
 
 def support_layout(track, mesh, distance: float, defects: Defects
-                   ) -> fixed_mesh.SupportLayout | None:
+                   ) -> fixed_mesh_model.SupportLayout | None:
     """The per-realisation support array's layout of a case (``None``: ballast factors
     (R, n_s) of hung-sleeper defects or nothing, as without random supports).
 
@@ -366,7 +366,7 @@ def support_layout(track, mesh, distance: float, defects: Defects
         return None
     n_s = mesh.n_s
     sequence = n_s + (int(distance / track.bay) + 2 if windowed else 0)
-    return fixed_mesh.SupportLayout(n_s, sequence, pads=var.varied_pads,
+    return fixed_mesh_model.SupportLayout(n_s, sequence, pads=var.varied_pads,
                                     offsets=var.random_offset)
 
 
@@ -516,7 +516,7 @@ def _start_offsets(track, layout, seed: int, case_index: int, realisations: rang
     return _random_supports(track, layout, seed, case_index, realisations, None)[:, -1]
 
 
-def _random_supports(track, layout: fixed_mesh.SupportLayout, seed: int, case_index: int,
+def _random_supports(track, layout: fixed_mesh_model.SupportLayout, seed: int, case_index: int,
                      realisations: range, hung: np.ndarray | None) -> np.ndarray:
     """The support array (R, layout.width) of a chunk: per realisation the ballast and pad
     factors of :meth:`~taichi_rail.support_field.SupportVariability.draw` from its own
@@ -552,7 +552,7 @@ def _rail_max(plan, summaries, track_stats):
 
 def _probe(k: int, reference: int | None = None):
     def value(plan, summaries, track_stats):
-        v = track_stats[:, fixed_mesh.N_TRACK_STATS_BASE + k]
+        v = track_stats[:, fixed_mesh_model.N_TRACK_STATS_BASE + k]
         return v if reference is None else v / plan.static_max[reference]
     return value
 
@@ -563,9 +563,9 @@ def _column(k: int):
 
 OUTPUT_VALUES = {
     "rail_displacement_max": _rail_max,
-    "pad_force_max": _column(fixed_mesh.PAD_MAX),
-    "ballast_force_max": _column(fixed_mesh.BALLAST_MAX),
-    "rail_moment_max": _column(fixed_mesh.RAIL_MOMENT_MAX),
+    "pad_force_max": _column(fixed_mesh_model.PAD_MAX),
+    "ballast_force_max": _column(fixed_mesh_model.BALLAST_MAX),
+    "rail_moment_max": _column(fixed_mesh_model.RAIL_MOMENT_MAX),
     "bridge_deflection_max": _probe(0),
     "bridge_moment_max": _probe(1),
     "impact_factor": _probe(0, 0),

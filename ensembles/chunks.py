@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from taichi_rail import fixed_mesh, kernels
-from taichi_rail.initial_state import EnsembleState
+from taichi_rail import fixed_mesh_model, kernels
+from taichi_rail.co_moving_model import EnsembleState
 from taichi_rail.integrators import get_integrator
 from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
 
@@ -239,7 +239,7 @@ def initial_state(model, profiles, support: np.ndarray | None = None) -> Ensembl
     xi0 = profiles.at(X0) + profiles.flat_depth(0.0)
     if not model.on_fixed_mesh:
         return EnsembleState.at_rest(model, xi0)
-    y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
+    y = np.ascontiguousarray(fixed_mesh_model.static_equilibrium(model, xi0, support))
     force = np.ascontiguousarray(model.contact_forces(y, xi0, 0.0,
                                                       model.position_offset(support)))
     sup = None if support is None else np.ascontiguousarray(support, dtype=np.float64)

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from taichi_rail.co_moving_model import ProfileGrid
 from taichi_rail.excitation import TrackPSD, TrigSeries
-from taichi_rail.initial_state import ProfileGrid
 from taichi_rail.measured import MeasuredProfile
 
 POINTS_PER_WAVELENGTH = 32
@@ -53,7 +53,7 @@ class ProfileSampler:
     dx: grid step [m]. x0: the leading wheel's start coordinate [m], chosen so that the
     rear wheel starts two grid steps into the grid. n_points: grid points per realisation
     (the leading wheel's stencil stays on the grid over the whole travel); see
-    :class:`~taichi_rail.initial_state.ProfileGrid`.
+    :class:`~taichi_rail.co_moving_model.ProfileGrid`.
     """
 
     series: TrigSeries | None

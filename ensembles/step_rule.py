@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from taichi_rail import fixed_mesh
+from taichi_rail import fixed_mesh_model
 from taichi_rail.integrators import linearised_matrices
 
 PROFILE_RESOLUTION = 0.35
@@ -136,10 +136,10 @@ def contact_resonance(model: Any, lin: Any) -> float:
         G = model.contact_gradient()
         k = np.asarray(model.k_H, dtype=float)
     else:
-        positions = fixed_mesh.bound_positions(model)[-1]
-        M, _, K = fixed_mesh.linearised_matrices(model, positions, series=True)
+        positions = fixed_mesh_model.bound_positions(model)[-1]
+        M, _, K = fixed_mesh_model.linearised_matrices(model, positions, series=True)
         G = _mesh_gradient(model, positions)
-        k = fixed_mesh.contact_stiffness(model, positions, series=True)
+        k = fixed_mesh_model.contact_stiffness(model, positions, series=True)
     w2, phi = scipy.linalg.eigh(0.5 * (K + K.T), 0.5 * (M + M.T))
     elastic = w2 > 1e-12 * np.max(np.abs(w2))  # rigid-body and round-off modes store none
     w2, phi = w2[elastic], phi[:, elastic]

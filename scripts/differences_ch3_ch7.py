@@ -163,7 +163,7 @@ def deck_only_profiles(warmup: float, step: bool):
     ``ξ(0)`` at the abutment) or ``ξ − ξ(0)`` (continuous). Patches the sampler while active.
 
     The deck starts at profile coordinate ``x0 + warmup`` (the leading wheel starts at
-    ``x0``, ``warmup`` [m] before the deck; taichi_rail.initial_state.ProfileGrid).
+    ``x0``, ``warmup`` [m] before the deck; taichi_rail.co_moving_model.ProfileGrid).
     """
     from ensembles.sampling import ProfileSampler
 

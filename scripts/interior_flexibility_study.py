@@ -33,9 +33,9 @@ import numpy as np
 def kernel_cost(steps: int = 2000, R: int = 16) -> list[tuple[str, bool, float]]:
     """``(integrator, option, µs per realisation-step)`` for bogie-ch6 at 40 m/s on the
     default mesh (a launch of ``steps`` after a compiling one)."""
-    from taichi_rail import fixed_mesh, kernels
+    from taichi_rail import fixed_mesh_model, kernels
+    from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
     from taichi_rail.contact import HertzContact
-    from taichi_rail.initial_state import EnsembleState, ProfileGrid
     from taichi_rail.integrators import stable_dt_for
     from taichi_rail.records import Records
     from taichi_rail.system import System
@@ -45,16 +45,16 @@ def kernel_cost(steps: int = 2000, R: int = 16) -> list[tuple[str, bool, float]]
     out, prof_x0 = [], 4.0
     for integ in ("rk4", "newmark"):
         for flag in (False, True):
-            model = fixed_mesh.build_mesh_model(
+            model = fixed_mesh_model.build_mesh_model(
                 System(vehicle_preset("bogie-ch6"), FEDiscreteTrack(interior_flexibility=flag),
                        HertzContact(), 40.0), x_lead0=11.0)
-            dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+            dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
             n = int((prof_x0 + (steps + 50) * dt * 40.0) / 0.05) + 8
             x = np.arange(n) * 0.05
             prof = ProfileGrid(np.ascontiguousarray(
                 np.tile(1e-4 * np.sin(2 * np.pi * x / 0.9), (R, 1))), 0.05, prof_x0)
             xi0 = prof.at(np.broadcast_to(prof.x0 + model.wheel_x, (R, 2)).copy())
-            y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0))
+            y = np.ascontiguousarray(fixed_mesh_model.static_equilibrium(model, xi0))
             P = np.ascontiguousarray(model.contact_forces(y, xi0))
             best = np.inf
             for k in range(3):  # the first compiles

@@ -12,7 +12,7 @@ the host, and the kernel and the numpy reference only apply it.
   ``H_v W`` (n_v, n_w), the acceleration per newton of each contact force.
 * A co-moving track (lumped mass; rigid, discrete masses, the convected FD beam):
   ``A_t = I + gamma dt M^-1 C + beta dt² M^-1 K`` in banded factor storage
-  (:func:`taichi_rail.banded.triangular_factor`; the convected beam's is non-symmetric), and
+  (:func:`taichi_rail.band_storage.triangular_factor`; the convected beam's is non-symmetric), and
   the track part of the flexibility, constant (the contact DOFs do not move).
 * A fixed mesh (consistent mass): the banded Cholesky factor of ``S_t = M + gamma dt C_s +
   beta dt² K_s`` with **every support element active at its nominal stiffness and damping**
@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
 
-from .banded import from_band, triangular_factor
+from .band_storage import from_band, triangular_factor
 
 CACHE_SIZE = 8
 """Operators kept per process (a case runs many segments and chunks at one ``dt``)."""

@@ -36,7 +36,7 @@ class Records:
     every: history decimation [steps]. level: up-crossing level above ``P_s`` [N].
     record_from: first step index whose end state is recorded.
     track: (R, n_track) running maxima of the track model's probes (fixed-mesh tracks:
-        :data:`~taichi_rail.fixed_mesh.PAD_MAX` ...; one unused column otherwise), ``-inf``
+        :data:`~taichi_rail.fixed_mesh_model.PAD_MAX` ...; one unused column otherwise), ``-inf``
         before the first sample.
     record_to: the first step index whose end state is no longer recorded (default: none).
     """

@@ -13,8 +13,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .co_moving_model import EnsembleModel, EnsembleState, ProfileGrid
 from .implicit import operators
-from .initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from .integrators import Integrator, get_integrator
 from .records import Records
 
@@ -131,7 +131,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
 def _advance_each(model, integ: Integrator, state: EnsembleState, records: Records,
                   profiles: ProfileGrid, *, steps: int, dt: float) -> None:
     """:func:`advance` with per-realisation start offsets (the last support column,
-    :class:`~taichi_rail.fixed_mesh.SupportLayout`): each realisation alone, as the model
+    :class:`~taichi_rail.fixed_mesh_model.SupportLayout`): each realisation alone, as the model
     with its leading wheel moved by its offset and no offset column (independent of the
     kernel's lane-by-lane positions)."""
     plain = replace(model.supports, offsets=False)

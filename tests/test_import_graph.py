@@ -142,7 +142,7 @@ def test_import_graph_sees_relative_and_function_level_imports(tmp_path):
 
 MODEL = {"taichi_rail", "taichi_rail.errors", "taichi_rail.vehicles", "taichi_rail.contact",
          "taichi_rail.excitation", "taichi_rail.defects", "taichi_rail.supports",
-         "taichi_rail.banded", "taichi_rail.system", "taichi_rail.support_field"}
+         "taichi_rail.band_storage", "taichi_rail.system", "taichi_rail.support_field"}
 """The model descriptions (numpy only); every ``taichi_rail.tracks`` module is one too."""
 
 LAYERS = ("model", "engine", "analysis", "ensembles", "benchmarks")
@@ -162,7 +162,7 @@ PACKAGES = [ROOT / "taichi_rail", ROOT / "analysis", ROOT / "ensembles", ROOT / 
 
 def test_no_import_cycle_anywhere():
     graph = import_graph(PACKAGES)
-    assert {"taichi_rail.fixed_mesh", "taichi_rail.tracks.bridge", "analysis.frequency",
+    assert {"taichi_rail.fixed_mesh_model", "taichi_rail.tracks.bridge", "analysis.frequency",
             "benchmarks.bench_mesh"} <= set(graph)
     assert not cycles(graph), cycles(graph)
 
@@ -175,5 +175,5 @@ def test_no_module_imports_from_a_layer_above():
     upward = sorted((a, b) for a, targets in graph.items() for b in targets
                     if LAYERS.index(layer(b)) > LAYERS.index(layer(a)))
     assert upward == [], upward
-    assert layer("taichi_rail.tracks.mesh") == "model"
+    assert layer("taichi_rail.tracks.fixed_mesh_description") == "model"
     assert layer("taichi_rail.kernels") == "engine"

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from taichi_rail.initial_state import to_band
+from taichi_rail.band_storage import to_band
 
 from .jax_peer import _configure as configure_jax  # CPU, float64, persistent cache
 

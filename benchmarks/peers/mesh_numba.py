@@ -8,7 +8,7 @@ One stage's acceleration, in plain loops:
 
 * vehicle: ``a_v = g_v - A_K q - A_C q' - W P`` (dense, ``n_v`` is small);
 * track: ``f = f_g - K u - C u'`` by loops over the ``2p + 1`` band offsets (the band
-  storage of :func:`taichi_rail.initial_state.to_band`; ``C`` is skipped when it is zero),
+  storage of :func:`taichi_rail.band_storage.to_band`; ``C`` is skipped when it is zero),
   the support elements (pad between rail and sleeper, ballast under the sleeper, the
   per-realisation ballast factors, no tension with lift-off except in a hung sleeper's pad),
   the wheel loads through the cubic shape-function polynomials of the element under each
@@ -30,7 +30,7 @@ import time
 
 import numpy as np
 
-from taichi_rail.initial_state import to_band
+from taichi_rail.band_storage import to_band
 
 NAME = "numba"
 

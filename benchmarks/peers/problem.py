@@ -4,8 +4,8 @@ Flat wagon (``vehicle_preset("flat-wagon")``, 4 vehicle DOFs) on ``DiscreteMassT
 mass under each of the 2 wheels: 6 DOFs per realisation), nonlinear Hertz contact, RK4 at
 ``dt = "auto"`` (0.5 x 2.785 / omega_max = 3.303e-4 s), 40 m/s, fra-fryba class 4 profiles
 drawn by :class:`ensembles.sampling.ProfileSampler` (2000 terms) and interpolated with the
-Catmull-Rom cubic of :func:`taichi_rail.initial_state.catmull_rom`, static-equilibrium start
-(:meth:`taichi_rail.initial_state.EnsembleState.at_rest`).
+Catmull-Rom cubic of :func:`taichi_rail.co_moving_model.catmull_rom`, static-equilibrium start
+(:meth:`taichi_rail.co_moving_model.EnsembleState.at_rest`).
 
 Every engine returns a :class:`PeerResult` (final state and the running reductions of the
 contact force over all steps), compared with the numpy reference by :func:`compare`.
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from taichi_rail import HertzContact, System, assemble, make_psd, vehicle_preset
-from taichi_rail.initial_state import EnsembleModel, EnsembleState, ProfileGrid, build_model
+from taichi_rail.co_moving_model import EnsembleModel, EnsembleState, ProfileGrid, build_model
 from taichi_rail.integrators import stable_dt
 from taichi_rail.records import COUNT, MAX, MIN, SUM, SUMSQ, Records
 from taichi_rail.tracks import DiscreteMassTrack

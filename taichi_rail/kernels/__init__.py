@@ -14,9 +14,9 @@ The package, by job:
 * :mod:`~taichi_rail.kernels.contract`: the kernel's named argument groups
   (:class:`KernelData`: the state, the vehicle, the wheels, the excitation, the records, the
   steps), the track-hook protocol (:class:`TrackHook`) and :class:`KernelShape`;
-* :mod:`~taichi_rail.kernels.banded`: :class:`BandedTrackHook`, every co-moving track
+* :mod:`~taichi_rail.kernels.co_moving_hook`: :class:`BandedTrackHook`, every co-moving track
   (rigid, discrete masses, the FD beam in convected coordinates);
-* :mod:`~taichi_rail.kernels.mesh`: :class:`MeshTrackHook`, the tracks on a fixed mesh;
+* :mod:`~taichi_rail.kernels.fixed_mesh_hook`: :class:`MeshTrackHook`, the tracks on a fixed mesh;
 * :mod:`~taichi_rail.kernels.builder`: the kernel body and its compile-time
   specialisation (:func:`kernel_for`); the integrator's step is spliced in from
   :meth:`taichi_rail.integrators.Integrator.taichi_step`;
@@ -39,7 +39,6 @@ never assigned to local variables in Taichi scope (Taichi refuses it): pass them
 members, to ``@ti.func`` parameters annotated ``ti.template()``.
 """
 
-from .banded import BandedTrackData, BandedTrackHook
 from .builder import (
     _KERNELS,
     EnsembleKernel,
@@ -49,6 +48,7 @@ from .builder import (
     kernel_for,
     storage_buffers,
 )
+from .co_moving_hook import BandedTrackData, BandedTrackHook
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
@@ -62,8 +62,8 @@ from .contract import (
     WheelData,
     kernel_field,
 )
+from .fixed_mesh_hook import MeshTrackData, MeshTrackHook
 from .launcher import advance
-from .mesh import MeshTrackData, MeshTrackHook
 
 __all__ = [
     "check_supported",

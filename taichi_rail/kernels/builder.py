@@ -25,13 +25,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..co_moving_model import EnsembleModel
 from ..contact import SERIES_ITERATIONS
-from ..initial_state import EnsembleModel
 from ..integrators import Integrator, get_integrator
 from ..packs import check_pack, pack_functions
 from ..records import ABOVE, COUNT, LOSS, MAX, MIN, RAIL_MAX, SUM, SUMSQ, UPCROSS
-from .banded import BandedTrackHook
 from .cast import KernelArrays
+from .co_moving_hook import BandedTrackHook
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
@@ -44,7 +44,7 @@ from .contract import (
     VehicleData,
     WheelData,
 )
-from .mesh import MeshTrackHook
+from .fixed_mesh_hook import MeshTrackHook
 from .origin import launch_steps, rebase
 from .pool import MODEL_GROUPS, POOLED_KINDS, PoolLayout
 
@@ -248,7 +248,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 
     @ti.func
     def profile_at(prof: ti.template(), p, s):
-        # Catmull-Rom, identical to initial_state.catmull_rom; the grid index is the pack's
+        # Catmull-Rom, identical to co_moving_model.catmull_rom; the grid index is the pack's
         npts = prof.shape[1]
         i = ti.max(1, ti.min(ti.cast(ti.floor(s), ti.i32), npts - 3))
         f = s - ti.cast(i, f64)
@@ -637,8 +637,8 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
                pack: int | None = None, new_flats: bool = False
                ) -> tuple[EnsembleKernel, TrackHook]:
     """The (cached) compiled kernel and the hook for ``model`` (an
-    :class:`~taichi_rail.initial_state.EnsembleModel` or a
-    :class:`~taichi_rail.fixed_mesh.MeshEnsembleModel`) and ``integrator``; ``flats``: which
+    :class:`~taichi_rail.co_moving_model.EnsembleModel` or a
+    :class:`~taichi_rail.fixed_mesh_model.MeshEnsembleModel`) and ``integrator``; ``flats``: which
     wheels carry a wheel flat; ``pack``: realisations per lane (``None``: the backend's,
     :func:`taichi_rail.backend.pack_size`); ``new_flats``: whether any is a new (chord)
     flat."""

@@ -50,7 +50,7 @@ class KernelData:
     (:mod:`taichi_rail.kernels.pool`), and the kernel must not write them. Taichi 1.7.4
     allows a kernel 64 argument elements on the CPU, every array, scalar and argument pack
     counting one: a hook with many small constants groups them in one array with named
-    indices (:data:`taichi_rail.kernels.mesh.X_OFFSET` ...).
+    indices (:data:`taichi_rail.kernels.fixed_mesh_hook.X_OFFSET` ...).
     """
 
     @classmethod
@@ -131,7 +131,7 @@ class ExcitationData(KernelData):
     """The excitation: the irregularity ``profile`` (R, n_points) [m] on its grid
     (Catmull-Rom; the grid: :class:`KernelScalars`); the wheel flats' ``flat_phase``
     (R, n_w) [m] and ``flat_shape`` (n_w, 5) ``(L, d, period, code, r)`` (zeros: none,
-    :class:`~taichi_rail.initial_state.ProfileGrid`)."""
+    :class:`~taichi_rail.co_moving_model.ProfileGrid`)."""
 
     profile: np.ndarray = kernel_field("pack", 2)
     flat_phase: np.ndarray = kernel_field("pack", 2)
@@ -258,8 +258,8 @@ class TrackHook:
     flexibility and to the recorded rail displacement (``g P``).
 
     The kernel body (integrator stages, contact law, records) is written once and calls only
-    these. :class:`~taichi_rail.kernels.banded.BandedTrackHook` serves the co-moving tracks,
-    :class:`~taichi_rail.kernels.mesh.MeshTrackHook` the tracks on a fixed mesh.
+    these. :class:`~taichi_rail.kernels.co_moving_hook.BandedTrackHook` serves the co-moving tracks,
+    :class:`~taichi_rail.kernels.fixed_mesh_hook.MeshTrackHook` the tracks on a fixed mesh.
     """
 
     n_t: int

@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from ..co_moving_model import EnsembleModel, EnsembleState, ProfileGrid
 from ..implicit import operators
-from ..initial_state import EnsembleModel, EnsembleState, ProfileGrid
 from ..integrators import Integrator, get_integrator
 from ..packs import aligned_zeros, check_pack, from_packs, line_columns, padded
 from ..records import Records

@@ -229,8 +229,8 @@ class TrackModel(ABC):
         return type(self).fixed_mesh is not TrackModel.fixed_mesh
 
     def fixed_mesh(self):
-        """The :class:`~taichi_rail.tracks.mesh.FixedMesh` the wheels move over (fixed-mesh
-        tracks only)."""
+        """The :class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh` the wheels move
+        over (fixed-mesh tracks only)."""
         raise ModelError("track.model", self.model, "a track on a fixed mesh")
 
     def start_position(self, wheel_x: np.ndarray, warmup: float, distance: float,

@@ -28,7 +28,7 @@ from scipy import linalg, optimize
 
 from ..errors import ModelError, check_positive
 from .base import TrackModel, parameter
-from .mesh import (
+from .fixed_mesh_description import (
     FixedMesh,
     euler_flexibility_coefficients,
     hermite_coefficients,
@@ -216,7 +216,8 @@ class BridgeTrack(TrackModel):
         return bool(self.with_track)
 
     def fixed_mesh(self):
-        """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of the bridge for the integrators.
+        """The :class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh` of the bridge for the
+        integrators.
 
         The wheels are on the deck for ``0 <= x < span`` and on rigid approaches elsewhere.
         With ``interior_flexibility`` the loaded element's static flexibility (the Euler

@@ -81,7 +81,7 @@ from ..support_field import SupportVariability
 from ..supports import lift_off_active_set, support_element_forces
 from ..vehicles import GRAVITY
 from .base import DefectSites, TrackModel, parameter
-from .mesh import FixedMesh, flexibility_coefficients, polynomial_coefficients
+from .fixed_mesh_description import FixedMesh, flexibility_coefficients, polynomial_coefficients
 
 THESIS_MESH: dict[str, object] = {"elements_per_bay": 2, "interior_flexibility": False}
 """The thesis's mesh (Ch. 6: two elements of half a bay, nothing between the nodes), as
@@ -658,11 +658,13 @@ class FEDiscreteTrack(TrackModel):
         return True
 
     def fixed_mesh(self):
-        """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of this track for the integrators.
+        """The :class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh` of this track for the
+        integrators.
 
         With ``moving_window`` the mesh follows the vehicle: each time it has advanced one
         bay the state moves one bay (``2 elements_per_bay + 1`` DOFs) back, the far bay
-        restarting at rest under its own weight (:class:`~taichi_rail.fixed_mesh.FixedMesh`).
+        restarting at rest under its own weight
+        (:class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh`).
 
         ``K``/``C``: the rail alone (the pads and ballast are support elements, evaluated
         per step with the per-realisation ballast factors and, with ``lift_off``, without

@@ -30,11 +30,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mesh import FixedMesh, hermite_coefficients, hermite_element
+from .fixed_mesh_description import FixedMesh, hermite_coefficients, hermite_element
 
 
 def track_on_bridge_mesh(bridge) -> FixedMesh:
-    """The :class:`~taichi_rail.fixed_mesh.FixedMesh` of rail + sleepers + ``bridge``."""
+    """The :class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh` of rail + sleepers +
+    ``bridge``."""
     bay, L = float(bridge.bay), float(bridge.span)
     n_bays = int(np.ceil((L + 2.0 * float(bridge.approach)) / bay - 1e-9))
     a = 0.5 * (n_bays * bay - L)  # whole bays, symmetric about the span

@@ -25,11 +25,11 @@ from taichi_rail import (
     reference,
     vehicle_preset,
 )
-from taichi_rail.initial_state import (
+from taichi_rail.band_storage import from_band
+from taichi_rail.co_moving_model import (
     EnsembleState,
     ProfileGrid,
     build_model,
-    from_band,
     static_equilibrium,
 )
 from taichi_rail.integrators import max_frequency, spectral_radius, stable_dt

@@ -1,5 +1,5 @@
 """The bridge (docs/model.md §5.5, thesis Ch. 7) through the production path: campaign text ->
-``ensembles.runner.run_case`` -> ``case_plan`` / ``fixed_mesh.build_mesh_model`` -> the
+``ensembles.runner.run_case`` -> ``case_plan`` / ``fixed_mesh_model.build_mesh_model`` -> the
 Taichi kernel, against Frýba's series (docs/model.md §9: moving constant force, 1 % at a fine mesh)
 and the thesis's class 181 number (§7.2.1: IF 1.340 at 60 m/s on the 10 m span).
 

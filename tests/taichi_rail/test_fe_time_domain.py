@@ -22,9 +22,9 @@ import pytest
 
 from ensembles.runner import run_case
 from ensembles.spec import load_campaign
-from taichi_rail import fixed_mesh, kernels, reference
+from taichi_rail import fixed_mesh_model, kernels, reference
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
 from taichi_rail.contact import HertzContact
-from taichi_rail.initial_state import EnsembleState, ProfileGrid
 from taichi_rail.integrators import stable_dt_for
 from taichi_rail.records import Records
 from taichi_rail.system import System
@@ -43,7 +43,7 @@ def _at_rest(model, R, support=None, profiles=None):
     xi0 = np.zeros((R, model.n_w))
     if profiles is not None and profiles.flat_phase is not None:
         xi0 = xi0 + profiles.flat_depth(0.0)
-    y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
+    y = np.ascontiguousarray(fixed_mesh_model.static_equilibrium(model, xi0, support))
     P = np.ascontiguousarray(model.contact_forces(y, xi0))
     sup = None if support is None else np.ascontiguousarray(support, dtype=float)
     return EnsembleState(y, np.zeros_like(y), np.zeros_like(y), P, support=sup)
@@ -67,10 +67,10 @@ def test_slow_moving_force_matches_fine_mesh_statics(x_end, integrator):
     (100 steps, where RK4 at its stability step takes 3.2e3)."""
     track = FEDiscreteTrack(**THESIS_MESH)
     c, dist = 1.0, 0.1
-    model = fixed_mesh.build_mesh_model(
+    model = fixed_mesh_model.build_mesh_model(
         System(MovingForces(STATIC, 1, 0.0), track, HertzContact(), c), x_lead0=x_end - dist)
     step = (1e-3 if integrator == "newmark"
-            else stable_dt_for(fixed_mesh.max_frequency(model), "rk4"))
+            else stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4"))
     steps = math.ceil(dist / (c * step))
     dt = dist / (c * steps)
     st = _at_rest(model, 1)
@@ -99,7 +99,7 @@ def test_slow_moving_force_matches_fine_mesh_statics(x_end, integrator):
 
 # ---------------------------------------------------------------------------- (b) kernel
 def _bogie_model(track, x_lead0=11.0, c=40.0):
-    return fixed_mesh.build_mesh_model(
+    return fixed_mesh_model.build_mesh_model(
         System(vehicle_preset("bogie-ch6"), track, HertzContact(), c), x_lead0=x_lead0)
 
 
@@ -141,7 +141,7 @@ def test_kernel_matches_reference_wheel_flat_lift_off(integrator):
     implicit step at the explicit step size: the same steps, so the same events.)"""
     track = FEDiscreteTrack(**THESIS_MESH, lift_off=True)
     model = _bogie_model(track)
-    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
     steps = 400
     shape = np.zeros((2, 3))
     shape[0] = (0.09, 0.00093, 2 * math.pi * 0.40)
@@ -160,7 +160,7 @@ def test_kernel_matches_reference_hung_sleepers(integrator):
     sleepers under the leading wheel's path, a short run over them (300 steps)."""
     track = FEDiscreteTrack(**THESIS_MESH)
     model = _bogie_model(track, x_lead0=21.0)
-    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
     support = np.ones((3, track.n_sleepers))
     support[1, SLEEPER] = 0.0
     support[2, [SLEEPER, SLEEPER + 1]] = 0.0

@@ -10,8 +10,8 @@ import pytest
 import scipy.linalg
 
 from taichi_rail import HertzContact, System, assemble, vehicle_preset
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
 from taichi_rail.errors import ModelError
-from taichi_rail.initial_state import EnsembleState, ProfileGrid, build_model
 from taichi_rail.integrators import (
     INTEGRATORS,
     amplification_matrix,

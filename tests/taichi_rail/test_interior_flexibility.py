@@ -28,7 +28,8 @@ from analysis.bay_average import BayReceptance
 from ensembles.discrete_check import campaign_text
 from ensembles.spec import CampaignError, load_campaign
 from scripts import fe_discrete_mesh_convergence as conv
-from taichi_rail import fixed_mesh, reference
+from taichi_rail import fixed_mesh_model, reference
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
 from taichi_rail.contact import (
     SERIES_ITERATIONS,
     HertzContact,
@@ -36,8 +37,7 @@ from taichi_rail.contact import (
     series_linear_force,
 )
 from taichi_rail.errors import ModelError
-from taichi_rail.fixed_mesh import SupportLayout
-from taichi_rail.initial_state import EnsembleState, ProfileGrid
+from taichi_rail.fixed_mesh_model import SupportLayout
 from taichi_rail.integrators import stable_dt_for
 from taichi_rail.records import RAIL_MAX, Records
 from taichi_rail.system import System, assemble
@@ -51,7 +51,7 @@ C_H = 1.0e11
 
 
 def _bogie(track, x_lead0=11.0, c=40.0, linear=False):
-    return fixed_mesh.build_mesh_model(
+    return fixed_mesh_model.build_mesh_model(
         System(vehicle_preset("bogie-ch6"), track, HertzContact(linear=linear), c),
         x_lead0=x_lead0)
 
@@ -115,7 +115,7 @@ def test_static_deflection_exact_anywhere_in_an_element(xi):
         model = _bogie(FEDiscreteTrack(elements_per_bay=2, interior_flexibility=flag),
                        x_lead0=x_lead0)
         xi0 = np.zeros((1, model.n_w))
-        y = fixed_mesh.static_equilibrium(model, xi0)
+        y = fixed_mesh_model.static_equilibrium(model, xi0)
         P = model.contact_forces(y, xi0)
         np.testing.assert_allclose(P[0], model.static_loads, rtol=1e-9)
         a = model.acceleration(y, np.zeros_like(y), P, 0.0)
@@ -155,7 +155,7 @@ def _compare(model, st0, prof, steps, dt, integrator):
 def _start(model, prof, R, support=None):
     X0 = np.broadcast_to(prof.x0 + model.wheel_x, (R, model.n_w)).copy()
     xi0 = prof.at(X0) + prof.flat_depth(0.0)
-    y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, xi0, support))
+    y = np.ascontiguousarray(fixed_mesh_model.static_equilibrium(model, xi0, support))
     P = np.ascontiguousarray(model.contact_forces(y, xi0, 0.0,
                                                   model.position_offset(support)))
     return EnsembleState(y, np.zeros_like(y), np.zeros_like(y), P, support=support)
@@ -173,7 +173,7 @@ def test_kernel_matches_reference(integrator, linear):
     model = _bogie(FEDiscreteTrack(elements_per_bay=2, interior_flexibility=True),
                    linear=linear)
     assert model.interior_flexibility
-    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
     prof = _profile(2)
     rk = _compare(model, _start(model, prof, 2), prof, 150, dt, integrator)
     plain = _bogie(FEDiscreteTrack(**THESIS_MESH), linear=linear)
@@ -191,7 +191,7 @@ def test_kernel_matches_reference_on_the_default_mesh():
     track = FEDiscreteTrack()
     assert track.interior_flexibility and track.elements_per_bay == 4
     model = _bogie(track)
-    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
     prof = _profile(2)
     _compare(model, _start(model, prof, 2), prof, 100, dt, "newmark")
 
@@ -205,7 +205,7 @@ def test_kernel_matches_reference_flat_and_offsets():
     model = _bogie(track)
     layout = SupportLayout(track.n_sleepers, track.n_sleepers, offsets=True)
     model = dataclasses.replace(model, supports=layout)
-    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
     shape = np.zeros((2, 3))
     shape[0] = (0.09, 0.00093, 2 * math.pi * 0.40)
     base = _profile(2, amplitude=0.0)
@@ -325,12 +325,12 @@ def test_bridge_static_and_kernel(with_track):
     if not with_track:
         h = track.element_length
         x_lead0 = 8 * h + 0.3 * h  # leading wheel at ξ = 0.3 of element 8
-        model = fixed_mesh.build_mesh_model(
+        model = fixed_mesh_model.build_mesh_model(
             System(vehicle_preset("bogie-ch6"), track, HertzContact(), 40.0), x_lead0=x_lead0)
         x = model.wheel_positions(0.0)
         assert np.all((x > 0.0) & (x < track.span))
         xi0 = np.zeros((1, model.n_w))
-        y = fixed_mesh.static_equilibrium(model, xi0)
+        y = fixed_mesh_model.static_equilibrium(model, xi0)
         P = model.contact_forces(y, xi0)
         np.testing.assert_allclose(P[0], model.static_loads, rtol=1e-9)
         exact = [sum(_simply_supported(xi, xl, p, track.EI, track.span)
@@ -340,7 +340,7 @@ def test_bridge_static_and_kernel(with_track):
         assert np.all(miss > 1e-6)
         assert np.all(model.local_flexibility(0.0) > 0.0)
         return
-    model = fixed_mesh.build_mesh_model(
+    model = fixed_mesh_model.build_mesh_model(
         System(vehicle_preset("bogie-ch6"), track, HertzContact(), 40.0), x_lead0=-2.0)
     assert model.interior_flexibility
     dt = 2e-5

@@ -15,7 +15,7 @@ from taichi_rail import (
     reference,
     vehicle_preset,
 )
-from taichi_rail.initial_state import EnsembleState, ProfileGrid, build_model
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
 from taichi_rail.integrators import stable_dt
 from taichi_rail.records import COUNT, LOSS, MAX, MIN, SUM, SUMSQ, UPCROSS, Records
 from taichi_rail.tracks import DiscreteMassTrack, RigidTrack

@@ -14,8 +14,8 @@ from ensembles import runner
 from ensembles.prediction import case_json, no_prediction_reason, predict_case
 from ensembles.spec import load_campaign
 from taichi_rail import HertzContact, System, kernels, reference
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
 from taichi_rail.errors import ModelError
-from taichi_rail.initial_state import EnsembleState, ProfileGrid, build_model
 from taichi_rail.records import Records
 from taichi_rail.system import assemble
 from taichi_rail.tracks import make_track

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from taichi_rail import fixed_mesh, kernels, reference
+from taichi_rail import fixed_mesh_model, kernels, reference
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
 from taichi_rail.contact import HertzContact
-from taichi_rail.initial_state import EnsembleState, ProfileGrid
 from taichi_rail.records import Records
 from taichi_rail.system import System
 from taichi_rail.tracks.fe_discrete import THESIS_MESH, FEDiscreteTrack
@@ -35,11 +35,11 @@ def _profiles(R: int) -> ProfileGrid:
 
 
 def _run(track: FEDiscreteTrack, x_lead0: float, steps: int, advance, prof: ProfileGrid):
-    model = fixed_mesh.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
+    model = fixed_mesh_model.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
                                                HertzContact(), SPEED), x_lead0=x_lead0)
     R = prof.values.shape[0]
     xi0 = prof.at(np.broadcast_to(prof.x0 + model.wheel_x, (R, model.n_w)).copy())
-    y = fixed_mesh.static_equilibrium(model, xi0)
+    y = fixed_mesh_model.static_equilibrium(model, xi0)
     state = EnsembleState(y, np.zeros_like(y), np.zeros_like(y),
                           model.contact_forces(y, xi0))
     rec = Records.empty(R, model.n_w, n_track=model.n_track_stats, histories=R,

@@ -24,7 +24,7 @@ from ensembles.case_plan import plan_case
 from ensembles.chunks import run_case
 from ensembles.spec import load_campaign
 from taichi_rail import HertzContact, System, kernels, reference, vehicle_preset
-from taichi_rail.initial_state import EnsembleState, ProfileGrid, build_model
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
 from taichi_rail.integrators import Newmark, linearised_matrices
 from taichi_rail.records import Records
 from taichi_rail.system import assemble

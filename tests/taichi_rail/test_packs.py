@@ -13,9 +13,9 @@ import math
 import numpy as np
 import pytest
 
-from taichi_rail import backend, fixed_mesh, kernels, packs
+from taichi_rail import backend, fixed_mesh_model, kernels, packs
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
 from taichi_rail.contact import HertzContact
-from taichi_rail.initial_state import EnsembleState, ProfileGrid, build_model
 from taichi_rail.integrators import stable_dt, stable_dt_for
 from taichi_rail.records import Records
 from taichi_rail.system import System, assemble
@@ -146,14 +146,14 @@ def test_a_realisation_does_not_depend_on_its_lane_fe_lift_off_hung_sleepers():
     """bogie-ch6 on fe-discrete with lift-off and hung sleepers differing per realisation
     (the support selects of the mesh hook), 200 steps over them, run in two orders."""
     track = FEDiscreteTrack(**THESIS_MESH, lift_off=True)
-    model = fixed_mesh.build_mesh_model(
+    model = fixed_mesh_model.build_mesh_model(
         System(vehicle_preset("bogie-ch6"), track, HertzContact(), 40.0), x_lead0=21.0)
-    dt = stable_dt_for(fixed_mesh.max_frequency(model), "rk4")
+    dt = stable_dt_for(fixed_mesh_model.max_frequency(model), "rk4")
     R = 5
     support = np.ones((R, track.n_sleepers))
     for r in range(1, R):
         support[r, 35:35 + r] = 0.0
-    y = np.ascontiguousarray(fixed_mesh.static_equilibrium(model, np.zeros((R, model.n_w)),
+    y = np.ascontiguousarray(fixed_mesh_model.static_equilibrium(model, np.zeros((R, model.n_w)),
                                                            support))
     P = np.ascontiguousarray(model.contact_force(model.compression(y, np.zeros((R, model.n_w)))))
     st0 = EnsembleState(y, np.zeros_like(y), np.zeros_like(y), P, support=support)

@@ -8,9 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from taichi_rail import fixed_mesh, kernels, reference
+from taichi_rail import fixed_mesh_model, kernels, reference
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
 from taichi_rail.contact import HertzContact
-from taichi_rail.initial_state import EnsembleState, ProfileGrid
 from taichi_rail.records import Records
 from taichi_rail.support_field import (
     SupportVariability,
@@ -90,13 +90,13 @@ def _profiles(R: int) -> ProfileGrid:
 
 
 def _run(track, x_lead0, steps, advance, prof, support=None, layout=None, every=10):
-    model = fixed_mesh.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
+    model = fixed_mesh_model.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
                                                HertzContact(), SPEED), x_lead0=x_lead0)
     if layout is not None:
         model = replace(model, supports=layout)
     R = prof.values.shape[0]
     xi0 = prof.at(np.broadcast_to(prof.x0 + model.wheel_x, (R, model.n_w)).copy())
-    y = fixed_mesh.static_equilibrium(model, xi0, support)
+    y = fixed_mesh_model.static_equilibrium(model, xi0, support)
     state = EnsembleState(y, np.zeros_like(y), np.zeros_like(y),
                           model.contact_forces(y, xi0),
                           support=None if support is None else support.copy())
@@ -112,7 +112,7 @@ def test_pad_and_ballast_factors_kernel_is_the_reference():
     (the pad maxima differ from the uniform track's by more than 1 %)."""
     track = FEDiscreteTrack(**THESIS_MESH)
     n = track.n_sleepers
-    layout = fixed_mesh.SupportLayout(n, n, pads=True)
+    layout = fixed_mesh_model.SupportLayout(n, n, pads=True)
     var = SupportVariability(pad_cov=0.3, ballast_cov=0.3)
     support = np.ones((2, layout.width))
     for r in range(2):
@@ -146,7 +146,7 @@ def test_hung_sleeper_on_a_moving_window_is_the_fixed_track_one():
     _, _, fixed = _run(FEDiscreteTrack(**THESIS_MESH), 15.3, steps, kernels.advance, prof,
                        fixed_hung)
     wtrack = FEDiscreteTrack(**THESIS_MESH, moving_window=True)
-    layout = fixed_mesh.SupportLayout(70, 70 + int(11.5 / 0.6) + 2)
+    layout = fixed_mesh_model.SupportLayout(70, 70 + int(11.5 / 0.6) + 2)
     win_hung = np.ones((1, layout.width))
     win_hung[0, 45] = 0.0
     _, s_win, window = _run(wtrack, 22.5, steps, kernels.advance, prof, win_hung, layout)
@@ -163,7 +163,7 @@ def test_window_support_shift_kernel_is_the_reference():
     = reference to round-off, and both shift the support array alike."""
     prof = _profiles(1)
     wtrack = FEDiscreteTrack(**THESIS_MESH, moving_window=True)
-    layout = fixed_mesh.SupportLayout(70, 76, pads=True)
+    layout = fixed_mesh_model.SupportLayout(70, 76, pads=True)
     support = np.ones((1, layout.width))
     support[0, 38] = 0.0
     support[0, 76:] = SupportVariability(pad_cov=0.3).draw(np.random.default_rng(2), 76,
@@ -191,7 +191,7 @@ def test_track_refuses_bad_values(bad):
 def _offset_run(model, prof, support, integrator, dt, steps, advance, **kw):
     R = prof.values.shape[0]
     xi0 = prof.at(np.broadcast_to(prof.x0 + model.wheel_x, (R, model.n_w)).copy())
-    y = fixed_mesh.static_equilibrium(model, xi0, support)
+    y = fixed_mesh_model.static_equilibrium(model, xi0, support)
     force = model.contact_force(model.compression(y, xi0, 0.0,
                                                   model.position_offset(support)))
     state = EnsembleState(y, np.zeros_like(y), np.zeros_like(y), force,
@@ -203,9 +203,9 @@ def _offset_run(model, prof, support, integrator, dt, steps, advance, **kw):
 
 def _offset_case(R: int, pads: bool = True):
     track = FEDiscreteTrack(**THESIS_MESH)
-    model = fixed_mesh.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
+    model = fixed_mesh_model.build_mesh_model(System(vehicle_preset("bogie-ch6"), track,
                                                HertzContact(), SPEED), x_lead0=15.3)
-    layout = fixed_mesh.SupportLayout(70, 70, pads=pads, offsets=True)
+    layout = fixed_mesh_model.SupportLayout(70, 70, pads=pads, offsets=True)
     rng = np.random.default_rng(0)
     support = np.ones((R, layout.width))
     if pads:

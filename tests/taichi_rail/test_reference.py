@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from taichi_rail import HertzContact, System, vehicle_preset
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model, catmull_rom
 from taichi_rail.contact import static_compression
-from taichi_rail.initial_state import EnsembleState, ProfileGrid, build_model, catmull_rom
 from taichi_rail.records import ABOVE, COUNT, LOSS, MAX, MIN, SUM, SUMSQ, UPCROSS, Records
 from taichi_rail.reference import advance
 from taichi_rail.tracks import DiscreteMassTrack, RigidTrack

@@ -1,4 +1,4 @@
-"""Tracks on a mesh fixed in space, and the time-domain problem of a vehicle moving over one.
+"""The time-domain problem of a vehicle moving over a track on a mesh fixed in space.
 
 ``fe-discrete`` (thesis Ch. 6) and ``bridge`` (Ch. 7) do not travel with the vehicle: the
 wheels move over a fixed finite-element mesh, so the rail displacement under wheel ``j`` and
@@ -6,7 +6,7 @@ the consistent nodal load of its contact force come from the shape functions of 
 the wheel is on at that instant (docs/model.md §5.4). A track describes itself to the engine by a
 :class:`FixedMesh`; :func:`build_mesh_model` couples it with the vehicle into a
 :class:`MeshEnsembleModel`, which has the same interface as
-:class:`~taichi_rail.initial_state.EnsembleModel` with the time ``t`` added where the wheel
+:class:`~taichi_rail.co_moving_model.EnsembleModel` with the time ``t`` added where the wheel
 positions matter (the numpy reference integrates it; the Taichi kernel uses
 :class:`~taichi_rail.kernels.MeshTrackHook`).
 
@@ -34,6 +34,7 @@ import scipy.linalg
 from scipy import sparse
 from scipy.sparse import linalg as sparse_linalg
 
+from .co_moving_model import hertz_force, hertz_slope, newton_converged, vehicle_arrays
 from .contact import (
     check_series,
     series_hertz_force,
@@ -41,21 +42,10 @@ from .contact import (
     static_compression,
 )
 from .errors import ModelError
-from .initial_state import (
-    hertz_force,
-    hertz_slope,
-    newton_converged,
-    to_band,
-    vehicle_arrays,
-)
 from .integrators import get_integrator, state_eigenvalues
 from .integrators import step_bound as damped_step_bound
 from .supports import lift_off_active_set
-from .tracks.mesh import (  # noqa: F401 - re-exported: the engine's view of a track
-    FixedMesh,
-    hermite_coefficients,
-    polynomial_coefficients,
-)
+from .tracks.fixed_mesh_description import FixedMesh
 
 PAD_MAX, BALLAST_MAX, RAIL_MOMENT_MAX = range(3)
 """Columns of the track statistics (R, 3 + n_probes): max pad and ballast force [N] over the
@@ -108,7 +98,7 @@ class SupportLayout:
 class MeshEnsembleModel:
     """A vehicle (or moving forces) on a :class:`FixedMesh`: the arrays both integrators use.
 
-    Attributes: as :class:`~taichi_rail.initial_state.EnsembleModel` for the vehicle part
+    Attributes: as :class:`~taichi_rail.co_moving_model.EnsembleModel` for the vehicle part
     (``n_v``, ``wheel_dofs``, ``A_K``, ``A_C``, ``g_v``, ``W``, ``wheel_x``, ``static_loads``,
     ``k_H``, ``delta_s``, ``c_H``, ``linear``, ``speed``), plus ``mesh``; ``x_lead0``, the
     leading wheel's track coordinate at ``t = 0`` [m]; ``prescribed`` (moving forces: the
@@ -578,6 +568,5 @@ def _rowwise(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.sum(a * b, axis=-1)
 
 
-__all__ = ["BALLAST_MAX", "PAD_MAX", "RAIL_MOMENT_MAX", "FixedMesh", "MeshEnsembleModel",
-           "build_mesh_model", "hermite_coefficients", "max_frequency",
-           "polynomial_coefficients", "static_equilibrium", "to_band"]
+__all__ = ["BALLAST_MAX", "PAD_MAX", "RAIL_MOMENT_MAX", "MeshEnsembleModel", "SupportLayout",
+           "build_mesh_model", "max_frequency", "static_equilibrium"]

@@ -32,7 +32,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
-from .banded import bandwidth, from_band, to_band  # noqa: F401 - re-exported
+from .band_storage import bandwidth, to_band
 from .contact import static_compression
 from .errors import ModelError
 from .system import LinearSystem, System, assemble
@@ -194,7 +194,7 @@ class EnsembleModel:
 class IntegrableModel(Protocol):
     """What the integrators (the numpy reference and the Taichi kernel), the static start and
     the runner need of a model: :class:`EnsembleModel` (co-moving tracks) and
-    :class:`~taichi_rail.fixed_mesh.MeshEnsembleModel` (fixed meshes) both are one."""
+    :class:`~taichi_rail.fixed_mesh_model.MeshEnsembleModel` (fixed meshes) both are one."""
 
     n_v: int
     n_t: int
@@ -292,7 +292,7 @@ def build_model(system: System | LinearSystem, *, linear: bool | None = None,
         raise ModelError("track.model", name,
                          "a track with co-moving matrices (rigid, discrete-masses, beam-fd) "
                          "for the co-moving time-domain model (fixed meshes: "
-                         "fixed_mesh.build_mesh_model)")
+                         "fixed_mesh_model.build_mesh_model)")
     nv, nt, nw = vm.n_dof, tm.n_dof, lin.n_wheels
     S = tm.contact_matrix
     nnz = np.count_nonzero(S, axis=0) if nt else np.zeros(nw, dtype=int)
@@ -416,7 +416,7 @@ class EnsembleState:
     step: number of steps taken so far (the global step index of the next step).
     support: per-realisation ballast factors (R, n_s) of a fixed-mesh track (hung sleepers:
         0), constant in time; with random supports the array of the model's
-        :class:`~taichi_rail.fixed_mesh.SupportLayout` (pad factors too; on a moving window
+        :class:`~taichi_rail.fixed_mesh_model.SupportLayout` (pad factors too; on a moving window
         shifted with the mesh); ``None``: all ones.
     """
 

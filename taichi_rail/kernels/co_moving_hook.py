@@ -8,7 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from ..initial_state import EnsembleModel
+from ..co_moving_model import EnsembleModel
+from .band_solve import factor_solve_function
 from .contract import KernelData, TrackHook, f64, i32, kernel_field
 
 
@@ -36,47 +37,6 @@ class BandedTrackData(KernelData):
     dofs: np.ndarray = kernel_field("i32", 2)
 
 
-def factor_solve_function(ti: Any, pk: Any, nv: int, nt: int, b: int) -> Any:
-    """The ``@ti.func`` ``solve(out, r, F)`` that overwrites the track DOFs ``nv ... nv + nt
-    - 1`` of pack ``r`` of ``out`` with ``x``, ``A x = out``, for the factor storage ``F``
-    (nt, 2 b + 1) of :func:`taichi_rail.banded.triangular_factor` (forward, then back
-    substitution; the numpy twin is :func:`taichi_rail.banded.solve_factored`)."""
-    ld, put, splat = pk.ld, pk.put, pk.splat
-
-    @ti.func
-    def solve(out: ti.template(), r, F: ti.template()):
-        # the last b results of each sweep stay in registers (w[0] the oldest): the
-        # recurrence then waits on arithmetic, not on a store and reload of what it just
-        # wrote (a latency-bound sweep ran at ~30 cycles per row with the reload); before
-        # the first b rows the window holds zeros, which meet zero coefficients there
-        w = [splat(0.0) for _ in ti.static(range(max(b, 1)))]
-        for i in range(nt):
-            acc = ld(out, r, nv + i)
-            for q in ti.static(range(b)):
-                acc = acc - F[i, q] * w[q]
-            x = acc * F[i, b]
-            put(out, r, nv + i, x)
-            for q in ti.static(range(b - 1)):
-                w[q] = w[q + 1]
-            if ti.static(b > 0):
-                w[b - 1] = x
-        for q in ti.static(range(b)):
-            w[q] = splat(0.0)
-        for ii in range(nt):
-            i = nt - 1 - ii
-            acc = ld(out, r, nv + i)
-            for q in ti.static(range(1, b + 1)):
-                acc = acc - F[i, b + q] * w[q - 1]
-            x = acc * F[i, b]
-            put(out, r, nv + i, x)
-            for q in ti.static(range(b - 1, 0, -1)):
-                w[q] = w[q - 1]
-            if ti.static(b > 0):
-                w[0] = x
-
-    return solve
-
-
 class BandedTrackHook(TrackHook):
     """Every co-moving track: lumped mass, banded ``M^-1 K`` and ``M^-1 C`` (bandwidth b,
     non-symmetric allowed), a gravity vector and at most two track DOFs per wheel.
@@ -85,7 +45,7 @@ class BandedTrackHook(TrackHook):
     one DOF of weight 1 per wheel, ``beam-fd`` is b = 2 (pentadiagonal stiffness, tridiagonal
     gyroscopic damping) with a wheel between two nodes on two weights. The band loop runs
     over ``2 b + 1`` unrolled offsets; at the two ends the neighbour index is clamped and its
-    coefficient is zero in the banded storage (:func:`~taichi_rail.initial_state.to_band`).
+    coefficient is zero in the banded storage (:func:`~taichi_rail.band_storage.to_band`).
     The contact DOF indices are compile-time where the loads are spread and data
     (:attr:`BandedTrackData.dofs`) where the rail is read (the wheel loop may run at run
     time); the weights are data. No track statistics (the rail displacement is per wheel).

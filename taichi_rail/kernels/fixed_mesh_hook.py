@@ -1,5 +1,5 @@
 """The fixed-mesh track hook (:class:`MeshTrackHook`): ``fe-discrete``, the bridge and the
-track on a bridge (:mod:`taichi_rail.fixed_mesh`)."""
+track on a bridge (:mod:`taichi_rail.fixed_mesh_model`)."""
 
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
 
@@ -8,8 +8,8 @@ from typing import Any
 
 import numpy as np
 
-from ..initial_state import to_band
-from .banded import factor_solve_function
+from ..band_storage import to_band
+from .band_solve import factor_solve_function
 from .contract import KernelData, TrackHook, f64, i32, kernel_field
 
 X_OFFSET, INV_LENGTH, WINDOW_BAY, K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(7)
@@ -20,8 +20,8 @@ X_OFFSET, INV_LENGTH, WINDOW_BAY, K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(7)
 
 FLEXIBILITY = 7
 """With an interior flexibility, :attr:`MeshTrackData.constants` has its polynomial's
-coefficients (:attr:`~taichi_rail.tracks.mesh.FixedMesh.flexibility_coeffs`, 7) from this
-entry on (without one the array ends before it)."""
+coefficients (:attr:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh.flexibility_coeffs`,
+7) from this entry on (without one the array ends before it)."""
 
 REST, OWN_WEIGHT = range(2)
 """Columns of :attr:`MeshTrackData.dof_values`."""
@@ -29,7 +29,8 @@ REST, OWN_WEIGHT = range(2)
 
 @dataclass
 class MeshTrackData(KernelData):
-    """The arrays of a track on a fixed mesh (:class:`~taichi_rail.fixed_mesh.FixedMesh`).
+    """The arrays of a track on a fixed mesh
+    (:class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh`).
 
     Attributes
     ----------
@@ -49,7 +50,7 @@ class MeshTrackData(KernelData):
         (n_probe, width).
     ballast: per realisation and support the ballast factor (R, n_s) [-] (0: a hung
         sleeper); with random supports the whole support array of
-        :class:`~taichi_rail.fixed_mesh.SupportLayout` (ballast factors, then pad factors).
+        :class:`~taichi_rail.fixed_mesh_model.SupportLayout` (ballast factors, then pad factors).
 
     The arrays of supports and probes have one unused row where there are none. Small
     arrays are grouped (``dof_values``, ``moment``, ``constants``): Taichi 1.7.4 allows a
@@ -73,12 +74,12 @@ class MeshTrackData(KernelData):
 
 
 class MeshTrackHook(TrackHook):
-    """A track on a fixed mesh (:class:`~taichi_rail.fixed_mesh.FixedMesh`): consistent banded
-    mass solved per stage by its banded Cholesky factor, banded linear ``K`` and ``C``, the
-    support elements (pads, sleepers' ballast; per-realisation ballast factors; no tension
-    with lift-off) in a loop over sleepers, and the contact points moving over the mesh
-    through the element shape functions. Arrays: :class:`MeshTrackData`. Compile time: n_t,
-    p, n_e, n_s, lift-off, the probes' sizes, the moving window.
+    """A track on a fixed mesh (:class:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh`):
+    consistent banded mass solved per stage by its banded Cholesky factor, banded linear
+    ``K`` and ``C``, the support elements (pads, sleepers' ballast; per-realisation ballast
+    factors; no tension with lift-off) in a loop over sleepers, and the contact points moving
+    over the mesh through the element shape functions. Arrays: :class:`MeshTrackData`.
+    Compile time: n_t, p, n_e, n_s, lift-off, the probes' sizes, the moving window.
     """
 
     data_type = MeshTrackData
@@ -390,7 +391,7 @@ class MeshTrackHook(TrackHook):
         """``local(r, xj, track)``: the interior flexibility ``g`` [m/N] (an ``L``-vector)
         under a wheel at ``xj`` [m] of pack ``r`` (as :meth:`functions`' ``rail``), 0 off
         the mesh: Horner's rule on the coefficients in ``track.constants`` (as
-        :meth:`~taichi_rail.tracks.mesh.FixedMesh.flexibility_at`)."""
+        :meth:`~taichi_rail.tracks.fixed_mesh_description.FixedMesh.flexibility_at`)."""
         cache = self.__dict__.setdefault("_local", {})
         if id(pk) in cache:
             return cache[id(pk)]

@@ -2,7 +2,7 @@
 
 ``fe-discrete`` and ``bridge`` build a :class:`FixedMesh` (consistent mass, stiffness and
 damping, own weight, element DOFs and shape functions, support elements, probes); the engine
-(:mod:`taichi_rail.fixed_mesh`, the kernels) couples it with the vehicle. Shape functions are
+(:mod:`taichi_rail.fixed_mesh_model`, the kernels) couples it with the vehicle. Shape functions are
 polynomials in the element coordinate ``ξ`` in ``[0, 1]`` (:func:`hermite_coefficients`,
 :func:`polynomial_coefficients`).
 """
@@ -15,7 +15,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 
-from ..banded import bandwidth
+from ..band_storage import bandwidth
 from ..supports import support_element_forces
 
 
