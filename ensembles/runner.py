@@ -16,8 +16,9 @@
 * the statistics (:mod:`ensembles.case_stats`), computed from the store, so a resumed run
   returns what an uninterrupted one does.
 
-The names that lived here before the split (``run_case``, ``CaseResult``, ``case_json``,
-``format_result``, ...) are importable from here as before.
+The names the callers import from here: :func:`run_campaign`, :func:`case_layout` and,
+from the stages, ``run_case``, ``CaseResult``, ``time_step`` (:mod:`ensembles.chunks`),
+``case_json``, ``format_result``, ``result_from_store`` (:mod:`ensembles.case_stats`).
 """
 
 from __future__ import annotations
@@ -32,32 +33,14 @@ from taichi_rail import backend
 from . import cluster
 from .budget import check_budget
 from .case_plan import TRACK_OUTPUTS, CasePlan, plan_case
-from .case_stats import (
-    _quantiles,  # noqa: F401  (re-exported: its name before the split)
-    case_json,
-    format_result,
-    pooled_std,
-    result_from_store,
-)
-from .chunks import (
-    RUNAWAY,
-    SEGMENTS,
-    CaseResult,
-    Timer,
-    _flag_unstable,  # noqa: F401  (re-exported: its name before the split)
-    initial_state,
-    run_case,
-    time_step,
-)
+from .case_stats import case_json, format_result, result_from_store
+from .chunks import CaseResult, run_case, time_step
 from .prediction import predict_case
 from .progress import Bars, CampaignProgress, Progress
 from .sleeper_passing import smooth_twin_rms, wants_smooth_twin
 
-__all__ = ["RUNAWAY", "SEGMENTS", "CaseResult", "Progress", "Timer", "case_json",
-           "case_layout", "format_result", "initial_state", "plan_case", "pooled_std",
+__all__ = ["CaseResult", "Progress", "case_json", "case_layout", "format_result", "plan_case",
            "result_from_store", "run_campaign", "run_case", "time_step"]
-
-_Bars, _CampaignProgress = Bars, CampaignProgress
 
 
 def case_layout(case, size: int | None = None, *, predict: bool = True,

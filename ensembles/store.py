@@ -97,7 +97,7 @@ OUTPUT_UNITS = {"impact_factor": "1", "bridge_deflection_max": "m", "bridge_mome
                 "ballast_force_max": "N", "contact_force_peak": "N", "impact_factor_moment": "1"}
 """Output names and units (docs/campaign.md, "Outputs")."""
 PHASES = ("sampling", "integration")
-"""Timed phases of a chunk (``runner.Timer`` names) stored in ``chunks/seconds``."""
+"""Timed phases of a chunk (``chunks.Timer`` names) stored in ``chunks/seconds``."""
 DIGEST_WORDS = 4
 """A chunk's SHA-256 is stored as 4 uint64 words in ``chunks/digest``."""
 
@@ -119,9 +119,10 @@ class CaseLayout:
     index: case index. sweep: swept values by dotted key. size: realisations.
     n_w: wheels. static: P_s [N], (n_w,). dt: time step [s]. speed: c [m/s].
     steps: steps per realisation. histories: kept histories. history_time: (n_hist,) [s].
-    integrator: ``"rk4"`` | ``"zhai"``. predicted: per-wheel ``predicted`` (docs/campaign.md)
-    mappings or ``None`` (no linear prediction). outputs: names of the per-realisation
-    outputs of its track model (docs/campaign.md, "Outputs"), created with the store.
+    integrator: ``"rk4"`` | ``"zhai"`` | ``"newmark"``. predicted: per-wheel ``predicted``
+    (docs/campaign.md) mappings or ``None`` (no linear prediction). outputs: names of the
+    per-realisation outputs of its track model (docs/campaign.md, "Outputs"), created with
+    the store.
     smooth_rms: per wheel the RMS of ``P - P_s`` [N] of the case's smooth twin
     (:mod:`ensembles.sleeper_passing`) or ``None``.
     """
@@ -466,7 +467,7 @@ def done_flags(path: str | Path) -> np.ndarray:
 
 def write_chunk(path: str | Path, case_pos: int, k: int, chunk: int, result) -> None:
     """Write store chunk ``k`` of the case at position ``case_pos`` from ``result`` (a
-    ``runner.CaseResult`` of exactly that chunk's realisations), then set its flag.
+    ``chunks.CaseResult`` of exactly that chunk's realisations), then set its flag.
 
     Order: every per-realisation region, the history rows it holds, ``chunks/seconds``, and
     last ``done[case_pos, k] = 1`` (module docstring: "Atomicity and resume").

@@ -1,17 +1,20 @@
-"""Explicit time integrators, their stability limits and the time-step choice.
+"""Time integrators (explicit RK4 and Zhai, implicit Newmark), their stability limits and the
+time-step choice of the explicit ones.
 
-Both integrators advance the second-order system ``M q'' + C q' + K q = f + B P(q, t)`` of the
-vehicle and the co-moving track DOFs, with the Hertz contact forces ``P`` [N] evaluated from
-the displacements only (no contact damping). Each integrator is one class that owns its
-stage formulas: :meth:`Integrator.numpy_step` (the numpy reference,
+Each integrator advances the second-order system ``M q'' + C q' + K q = f + B P(q, t)`` of the
+vehicle and the track DOFs (co-moving or on a fixed mesh), with the Hertz contact forces
+``P`` [N] evaluated from the displacements only (no contact damping). Each integrator is one
+class that owns its stage formulas: :meth:`Integrator.numpy_step` (the numpy reference,
 :mod:`taichi_rail.reference`), :meth:`Integrator.taichi_step` (the Taichi code the kernel
 builder splices into the ensemble kernel, :mod:`taichi_rail.kernels.builder`) and
 :meth:`Integrator.one_step_matrix` (:func:`amplification_matrix`, the stability checks); the
 two steps use the same update formulas in the same floating-point order. A new integrator is
 a new subclass registered in :data:`INTEGRATORS`: nothing else dispatches on its name.
 
-Stability. An explicit step is stable on the linearised system (Hertz springs ``k_H`` at
-the static load included) when every eigenvalue ``lambda`` of its first-order state matrix
+Stability. Newmark (average acceleration) is A-stable: no step bound, its step is chosen
+for accuracy (:class:`Newmark`). An explicit step is stable on the linearised system (Hertz
+springs ``k_H`` at the static load included) when every eigenvalue ``lambda`` of its
+first-order state matrix
 ``[[0, I], [-M^-1 K, -M^-1 C]]`` has ``lambda dt`` inside the method's stability region.
 :func:`step_bound` finds that edge for the **damped** system, mode by mode
 (:meth:`Integrator.mode_limits`), and the bound used is the smaller of it and the radius rule
@@ -59,7 +62,7 @@ DEFAULT_SAFETY = 0.5
 
 @dataclass(frozen=True)
 class Integrator:
-    """An explicit integrator.
+    """A time integrator (explicit, or implicit where :attr:`implicit` says so).
 
     Attributes
     ----------
@@ -600,7 +603,8 @@ INTEGRATORS: dict[str, Integrator] = {"rk4": RK4(), "zhai": Zhai(), "newmark": N
 
 
 def get_integrator(name: str | Integrator) -> Integrator:
-    """The integrator called ``name`` (``"rk4"`` or ``"zhai"``), or ``name`` itself."""
+    """The integrator called ``name`` (``"rk4"``, ``"zhai"`` or ``"newmark"``), or ``name``
+    itself."""
     if isinstance(name, Integrator):
         return name
     if name not in INTEGRATORS:

@@ -77,7 +77,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
 
     Parameters
     ----------
-    model: the case. integrator: ``"rk4"``, ``"zhai"`` or an :class:`Integrator`.
+    model: the case. integrator: ``"rk4"``, ``"zhai"``, ``"newmark"`` or an :class:`Integrator`.
     state: (R, n) arrays, advanced in place; ``state.step`` counts global steps.
     records: reductions and histories, updated in place at the end of every step.
     profiles: one profile row per realisation (R rows).
