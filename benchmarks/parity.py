@@ -76,7 +76,8 @@ CAMPAIGN_CASES: dict[str, tuple[str, dict]] = {
 """Every shipped campaign not among :data:`CASES`, reduced."""
 
 SCALE_FLOOR = 1e-9
-"""Relative tolerance floor of the comparison (the issue's lowest allowed)."""
+"""Relative tolerance floor of the comparison: a difference is measured against at least
+this fraction of the variable's scale (the 1e-9 of docs/architecture.md, "GPU backends")."""
 
 
 def reduced(name: str, table: dict[str, tuple[str, dict]] | None = None) -> dict:

@@ -231,7 +231,7 @@ def _zhai_case(dt, *, speed="40.0", psd_class=4, size=16):
     return load_campaign(text.replace("track_class = 4", f"track_class = {psd_class}")).cases[0]
 
 
-def test_zhai_steps_of_the_issue_repro_are_refused():
+def test_zhai_steps_the_undamped_bound_accepted_are_refused():
     """Zhai at dt = 4.0e-4 s on this wagon was accepted (84 % of the undamped
     bound) and gave sigma_P = 318 kN with nonlinear Hertz and 0 unstable; the damped bound
     is 3.22e-4 s."""

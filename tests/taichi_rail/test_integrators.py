@@ -191,8 +191,8 @@ def test_step_bound_is_the_edge_of_the_damped_system(preset, integrator):
 
 def test_zhai_bound_on_the_quickstart_wagon_is_the_damped_one():
     """The flat wagon on discrete masses: omega_max dt <= 2.0 (undamped) accepted 4.74e-4 s;
-    the damped system's edge is at omega_max dt = 1.36 (3.22e-4 s), and the issue's 4.0e-4
-    s is refused."""
+    the damped system's edge is at omega_max dt = 1.36 (3.22e-4 s), and 4.0e-4 s (which gave
+    sigma_P = 318 kN with nonlinear Hertz, tests/ensembles/test_runner.py) is refused."""
     lin = assemble(System(vehicle_preset("flat-wagon"), DiscreteMassTrack(), HertzContact(),
                           40.0))
     w = max_frequency(lin)
