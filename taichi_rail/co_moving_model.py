@@ -1,4 +1,5 @@
-"""The time-domain problem of a system and its static-equilibrium initial state (docs/model.md §7).
+"""The time-domain problem of a vehicle on a co-moving track and its static-equilibrium initial
+state (docs/model.md §7); the fixed meshes' is :mod:`taichi_rail.fixed_mesh_model`.
 
 :func:`build_model` turns a :class:`~taichi_rail.system.System` into the arrays that both the
 Taichi kernel and the numpy reference integrate; :func:`static_equilibrium` gives every

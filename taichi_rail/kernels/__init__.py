@@ -17,6 +17,8 @@ The package, by job:
 * :mod:`~taichi_rail.kernels.co_moving_hook`: :class:`BandedTrackHook`, every co-moving track
   (rigid, discrete masses, the FD beam in convected coordinates);
 * :mod:`~taichi_rail.kernels.fixed_mesh_hook`: :class:`MeshTrackHook`, the tracks on a fixed mesh;
+* :mod:`~taichi_rail.kernels.band_solve`: the banded solve both hooks use;
+* :mod:`~taichi_rail.kernels.pool`: the model's constant arrays in two pooled buffers;
 * :mod:`~taichi_rail.kernels.builder`: the kernel body and its compile-time
   specialisation (:func:`kernel_for`); the integrator's step is spliced in from
   :meth:`taichi_rail.integrators.Integrator.taichi_step`;
