@@ -45,6 +45,7 @@ from .contract import (
     WheelData,
 )
 from .fixed_mesh_hook import MeshTrackHook
+from .loop_limit import completed_function
 from .origin import launch_steps, rebase
 from .pool import MODEL_GROUPS, POOLED_KINDS, PoolLayout
 
@@ -446,23 +447,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         for j in ti.static(range(nw)):
             history[r, k, j] = P[j, l]
 
-    @ti.func
-    def completed(count, ran):
-        # the steps this launch completed (ran: the time loop's own count). A driver with a
-        # shared loop limit (lavapipe, backend.BackendSettings.loop_limit) ends each loop
-        # past the limit after one more iteration: then the time loop ends early, or a loop
-        # that breaks at its second iteration (a run-time bound, so that no compiler unrolls
-        # it) makes one, and the launch is marked cut short (-1)
-        done = ti.cast(count, f64)
-        if ti.static(settings.loop_limit):
-            laps = 0
-            for _ in range(count + 1):
-                laps = laps + 1
-                if laps == 2:
-                    break
-            if laps != 2 or ran != count:
-                done = -1.0
-        return done
+    completed = completed_function(ti, bool(settings.loop_limit))
 
     def make(layout: PoolLayout) -> Any:
         """The kernel reading the model's pooled arrays at the places of ``layout``."""
