@@ -269,8 +269,10 @@ def plan_case(case) -> CasePlan:
         steps = math.ceil(run.distance / (c * dt) - 1e-9)
         _check_measured(case, model.wheel_x, steps * c * dt)
         _check_precision(case, steps)
-        return CasePlan(model, lin, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9),
-                        RECORD_FOREVER, track.model, -float(run.warmup), sites.flat_origin,
+        record_from, record_to = recording_window(
+            case, dt, steps, math.ceil(run.warmup / (c * dt) - 1e-9), RECORD_FOREVER)
+        return CasePlan(model, lin, dt, steps, record_from,
+                        record_to, track.model, -float(run.warmup), sites.flat_origin,
                         sites.joint_origin, defects=defects,
                         hertz_limit=hertz_limit(model, lin, run.integrator, dt),
                         outputs=track.OUTPUTS, step_choice=choice,
@@ -292,11 +294,41 @@ def plan_case(case) -> CasePlan:
     if sites.record_end is not None:
         record_to = math.ceil((sites.record_end - x_lead0 - wx[sites.record_wheel]) / (c * dt)
                               - 1e-9)
+    record_from, record_to = recording_window(case, dt, steps, record_from, record_to)
     static_max = track.static_reference(model.mesh, wx, model.static_loads)
     return CasePlan(model, None, dt, steps, record_from, record_to, track.model, x_lead0,
                     sites.flat_origin, sites.joint_origin, static_max, defects,
                     hertz_limit(model, None, run.integrator, dt), track.OUTPUTS, choice,
                     sites.joint_stretch)
+
+
+def recording_window(case, dt: float, steps: int, record_from: int, record_to: int
+                     ) -> tuple[int, int]:
+    """The planned recording window ``(record_from, record_to)`` (step indices; the kernels
+    record the end state of step ``s`` when ``record_from <= s + 1 < record_to``) with
+    ``record_to`` capped at :data:`~taichi_rail.records.RECORD_FOREVER`, the kernels' largest
+    step index (a window that ends after the run records to its end), checked to record at
+    least one of the ``steps`` steps of ``dt`` [s].
+
+    Raises
+    ------
+    ModelError
+        Naming ``run.distance`` for more steps than the kernels count, ``run.warmup`` for a
+        window that records nothing (docs/campaign.md, "Fixed-mesh tracks": a case whose
+        statistics would all be empty).
+    """
+    if steps >= RECORD_FOREVER:
+        raise ModelError("run.distance", case.run.distance,
+                         f"a run of fewer than {RECORD_FOREVER} time steps (this one has "
+                         f"{steps} of {dt:.3g} s)")
+    record_to = min(int(record_to), RECORD_FOREVER)
+    first, last = max(int(record_from), 1), min(record_to, steps + 1)
+    if last <= first:
+        raise ModelError("run.warmup", case.run.warmup,
+                         f"a recording window of at least one time step: this case would "
+                         f"record steps [{first}, {last}) of its {steps} (dt = {dt:.3g} s), "
+                         "nothing (docs/campaign.md, \"Fixed-mesh tracks\")")
+    return int(record_from), record_to
 
 
 def check_defect_combinations(train, track, defects: Defects) -> None:

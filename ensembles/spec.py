@@ -33,6 +33,7 @@ from taichi_rail.tracks import TRACK_MODELS, check_defects, make_track, track_cl
 from taichi_rail.vehicles import (
     MOVING_FORCE_LISTS,
     MOVING_FORCE_PARAMETERS,
+    TRAIN_GAP_MAX,
     VEHICLE_PRESETS,
     MovingForces,
     Train,
@@ -224,12 +225,45 @@ def _parse_toml(source: str | Path) -> tuple[str, dict]:
     if "\x00" in text:
         raise CampaignError("campaign file", "a NUL character", "UTF-8 text without NUL")
     try:
-        return text, tomllib.loads(text)
+        raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CampaignError("campaign file", "TOML syntax", f"valid TOML ({exc})") from None
     except RecursionError:
         raise CampaignError("campaign file", "nesting too deep",
-                            "TOML whose arrays and tables nest a few levels") from None
+                            f"TOML whose arrays and tables nest at most {MAX_NESTING} "
+                            "levels") from None
+    check_nesting(raw)
+    return text, raw
+
+
+MAX_NESTING = 32
+"""Deepest nesting of tables and arrays a campaign may have (a valid one nests 4 levels,
+e.g. ``sweep`` > key > array > value); a table header ``[a.a.a...]`` nested thousands deep
+parses, but every later walk of it (copying a case, printing a value) would recurse past
+Python's limit (docs/campaign.md, "Errors")."""
+
+
+def check_nesting(data: Any, key: str = "campaign file") -> None:
+    """Refuse tables and arrays nested deeper than :data:`MAX_NESTING` (a walk without
+    recursion, depth first, so a mapping that contains itself is refused too).
+
+    Raises
+    ------
+    CampaignError
+        Naming ``key``.
+    """
+    stack = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        children = (value.values() if isinstance(value, Mapping)
+                    else value if isinstance(value, (list, tuple)) else None)
+        if children is None:
+            continue
+        if depth >= MAX_NESTING:
+            raise CampaignError(key, "nesting too deep",
+                                f"TOML whose arrays and tables nest at most {MAX_NESTING} "
+                                "levels")
+        stack.extend((child, depth + 1) for child in children)
 
 
 def _sweep_tables(raw: Any) -> list[dict[str, list]]:
@@ -356,8 +390,10 @@ def _train(raw: dict) -> Train | MovingForces:
             raise CampaignError(f"{name}.count", count, exc.allowed) from None
         gap = entry.get("gap", 0.0)
         _check_type(f"{name}.gap", gap, NUMBER)
-        if not math.isfinite(gap) or gap < 0:
-            raise CampaignError(f"{name}.gap", gap, "a finite number >= 0 [m]")
+        if not (math.isfinite(gap) and 0 <= gap <= TRAIN_GAP_MAX):
+            raise CampaignError(f"{name}.gap", gap,
+                                f"a number in [0, {TRAIN_GAP_MAX:g}] [m] (the clear distance "
+                                "between the vehicles of one train)")
         veh = _vehicle_from_table(name, entry)
         for _ in range(count):
             vehicles.append(veh)
@@ -395,7 +431,7 @@ MAX_CASES = 10_000
 """Most cases a campaign may have (each is planned, and predicted, before any runs)."""
 
 RANGES: dict[str, tuple[float, float, str]] = {
-    "run.speed": (0.0, 300.0, "m/s"),
+    "run.speed": (0.1, 300.0, "m/s"),
     "run.distance": (0.0, 1.0e5, "m"),
     "run.dt": (1.0e-8, 0.1, "s"),
     "contact.c_H": (1.0e9, 1.0e13, "N/m^1.5"),
@@ -410,7 +446,9 @@ RANGES: dict[str, tuple[float, float, str]] = {
 }
 """Plausible range ``(lo, hi, unit)`` per key (``lo`` excluded for the floats, included for
 the integers): beyond them a number is a typo or a unit slip, and the run would overflow or
-exhaust the machine before saying so (docs/campaign.md, "Ranges")."""
+exhaust the machine before saying so (docs/campaign.md, "Ranges"). ``run.speed`` above
+0.1 m/s (0.36 km/h, a creeping shunt: slower, the response is the static one and the run's
+``distance / (speed dt)`` steps exceed any budget)."""
 
 
 def _in_range(key: str, value: Any) -> Any:

@@ -21,7 +21,7 @@ from typing import Any
 from taichi_rail.errors import ModelError
 from taichi_rail.precision import check_precision
 
-from .spec import Campaign, CampaignError, load_campaign, tomllib
+from .spec import Campaign, CampaignError, check_nesting, load_campaign, tomllib
 
 _BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -71,11 +71,12 @@ def to_toml(campaign: Mapping[str, Any]) -> str:
     ------
     CampaignError
         Naming the key of a value TOML cannot hold, or if ``campaign`` is not a mapping of
-        sections.
+        sections or nests deeper than :data:`ensembles.spec.MAX_NESTING`.
     """
     if not isinstance(campaign, Mapping):
         raise CampaignError("campaign", type(campaign).__name__,
                             "a mapping of sections (campaign, vehicle, track, ...)")
+    check_nesting(campaign, "campaign")
     lines: list[str] = []
     for section, body in campaign.items():
         name = _key(section, "")

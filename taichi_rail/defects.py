@@ -80,6 +80,12 @@ FLAT_SHAPES = ("worn", "new")
 FLAT_SHAPE_CODES = {"worn": 0.0, "new": 1.0}
 """The per-wheel shape code of the kernel's flat array (column 3 of ``ProfileGrid.flat_shape``)."""
 
+WHEEL_RADIUS_RANGE = (0.15, 1.1)
+"""Wheel radii ``r`` [m] a flat may have: railway wheels run from about 0.35 m in diameter
+(the small wheels of low-floor and rolling-highway wagons) to about 2.1 m (the largest
+driving wheels of steam locomotives); beyond, the value is a typo or a unit slip and the
+flat's period ``2π r`` puts its second impact off any run (docs/campaign.md, "defect")."""
+
 NEW_FLAT_DEPTH_TOLERANCE = 0.01
 """Relative difference up to which a given ``depth`` of a new flat is accepted as the
 geometric ``r − sqrt(r² − L²/4)`` (a check of the input, e.g. of its units; the geometric value
@@ -189,8 +195,9 @@ class WheelFlat:
     Attributes
     ----------
     wheel: wheel index from the front of the train [-].
-    length: flat length ``L`` [m] (default 0.09). depth: depth ``d`` [m] (worn: 0.93e-3;
-    new: from the geometry). radius: wheel radius ``r`` [m] (0.40). phase: rolled distance
+    length: flat length ``L`` [m] (default 0.09; < 2 r). depth: depth ``d`` [m] (worn:
+    0.93e-3, at most the chord's ``r − sqrt(r² − L²/4)``; new: from the geometry). radius:
+    wheel radius ``r`` [m] (0.40; in :data:`WHEEL_RADIUS_RANGE`). phase: rolled distance
     [m] from the start of the run at which the first impact begins (``s = 0``); the deepest
     point meets the rail ``L/2`` later. To put the first impact at a track position ``X``
     for a wheel that starts at ``X0``, use ``phase = X − X0`` (plus any whole number of
@@ -213,24 +220,31 @@ class WheelFlat:
         check_positive("defect.length", self.length, "m")
         check_positive("defect.radius", self.radius, "m")
         check_positive("defect.phase", self.phase, "m", allow_zero=True)
-        if self.length >= 2.0 * math.pi * self.radius:
+        lo, hi = WHEEL_RADIUS_RANGE
+        if not lo <= self.radius <= hi:
+            raise ModelError("defect.radius", self.radius,
+                             f"a wheel radius in [{lo:g}, {hi:g}] [m] (railway wheels are "
+                             "about 0.35 m to 2.1 m in diameter)")
+        if self.length >= 2.0 * self.radius:
             raise ModelError("defect.length", self.length,
-                             f"< the wheel circumference 2π r = {2 * math.pi * self.radius:g} m")
+                             f"< the wheel diameter 2 r = {2 * self.radius:g} m (a flat, worn "
+                             "or new, spans at most a chord of the wheel)")
         if self.shape == "new":
             self._resolve_new_depth()
             return
         if self.depth is None:
             object.__setattr__(self, "depth", 0.00093)
         check_positive("defect.depth", self.depth, "m")
-        if self.depth >= self.radius:
+        sagitta = float(new_flat_chord_depth(self.length, self.radius))
+        if self.depth > sagitta:
             raise ModelError("defect.depth", self.depth,
-                             f"< the wheel radius {self.radius:g} m")
+                             f"<= r − sqrt(r² − L²/4) = {sagitta:.6g} m, the depth of the "
+                             f"chord of length L = {self.length:g} m across a wheel of radius "
+                             f"r = {self.radius:g} m (a worn flat lies between the wheel's "
+                             "circle and that chord: the wheel rests on the chord's ends, "
+                             "so no flat of length L is deeper)")
 
     def _resolve_new_depth(self) -> None:
-        if self.length >= 2.0 * self.radius:
-            raise ModelError("defect.length", self.length,
-                             f"< the wheel diameter 2 r = {2 * self.radius:g} m (a new flat "
-                             "is a chord)")
         geometric = float(new_flat_chord_depth(self.length, self.radius))
         if self.depth is not None:
             check_positive("defect.depth", self.depth, "m")
@@ -346,6 +360,35 @@ def dipped_joint_slope(x: np.ndarray | float, position: np.ndarray | float,
     return np.where(np.abs(u) <= 1.0, -0.5 * D * np.pi / half_length * np.sin(np.pi * u), 0.0)
 
 
+JOINT_HALF_LENGTH_MAX = 3.0
+"""Longest ramp ``half_length`` [m] of a dipped joint: ten times the thesis's 0.3 m, five
+sleeper bays of 0.6 m. A joint dips the two rail ends over the joint's bay and about a bay
+either side; a dip longer than 3 m each side (a 6 m wavelength) is a level defect of the
+track bed, which belongs in the irregularity (e.g. a measured ``irregularity.file``), and at
+the largest slope it is already 0.3 m deep (docs/campaign.md, "defect")."""
+
+
+def check_joint_start(position: float, half_length: float, starts: np.ndarray) -> None:
+    """Refuse a dipped joint whose dip ``|x − position| < half_length`` [m] holds a wheel's
+    start position (``starts`` [m], track coordinates): the wheels start at rest, and at rest
+    on a ramp of the dip the first step meets the ramp at ``c ·`` its slope, an impact no
+    joint gives (docs/campaign.md, "defect").
+
+    Raises
+    ------
+    ModelError
+        Naming ``defect.position``.
+    """
+    starts = np.asarray(starts, dtype=float)
+    inside = starts[np.abs(starts - position) < half_length]
+    if inside.size:
+        raise ModelError("defect.position", position,
+                         f"a dipped-joint apex whose dip [{position - half_length:.4g}, "
+                         f"{position + half_length:.4g}] m holds no wheel's start (a wheel "
+                         f"starts at {inside[0]:.4g} m; the wheels start at rest on level "
+                         "rail): an apex further ahead, or a shorter defect.half_length")
+
+
 @dataclass(frozen=True)
 class DippedJoint:
     """A dipped rail joint (thesis §6.5.1, docs/model.md §6).
@@ -369,7 +412,7 @@ class DippedJoint:
     ----------
     position: track position of the apex (deepest point) [m], measured like the track's
     ``x`` (from the left rail end for ``fe-discrete``). slope: mean ramp slope [-] (0.01).
-    half_length: length of each ramp [m] (0.3).
+    half_length: length of each ramp [m] (0.3; at most :data:`JOINT_HALF_LENGTH_MAX`).
     """
 
     position: float
@@ -382,6 +425,11 @@ class DippedJoint:
         check_finite("defect.position", self.position, "m")
         check_positive("defect.slope", self.slope, "-")
         check_positive("defect.half_length", self.half_length, "m")
+        if self.half_length > JOINT_HALF_LENGTH_MAX:
+            raise ModelError("defect.half_length", self.half_length,
+                             f"a ramp length in (0, {JOINT_HALF_LENGTH_MAX:g}] [m] (a joint's "
+                             "dip spans a few sleeper bays; a longer dip is a level defect "
+                             "of the track, for the irregularity, e.g. irregularity.file)")
         if self.slope > 0.1:
             raise ModelError("defect.slope", self.slope,
                              "a mean ramp slope <= 0.1 (the profile is a small-slope dip)")

@@ -399,7 +399,11 @@ def static_equilibrium(model: EnsembleModel, xi0: np.ndarray, *, tol: float = 1e
         if not active.any():
             return y
     raise ModelError("initial state", "no static equilibrium",
-                     "a vehicle-track system in contact at rest (Newton did not converge)")
+                     "a vehicle-track system in contact at rest (Newton did not converge in "
+                     f"{max_iter} iterations: its last update was {np.max(previous):.2g} of "
+                     f"the largest displacement, above the round-off floor "
+                     f"{ROUNDOFF_FLOOR:g}: a wheel that loses contact at rest, or a track "
+                     "too ill-conditioned for f64, e.g. too fine a mesh)")
 
 
 @dataclass

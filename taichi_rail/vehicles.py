@@ -199,8 +199,19 @@ class Train:
         if len(gaps) != len(self.vehicles):
             raise ModelError("train.gap", self.gaps, f"{len(self.vehicles)} gaps, one per vehicle")
         for i, gap in enumerate(gaps):
-            check_positive(f"train[{i}].gap", gap, "m", allow_zero=True)
+            if check_positive(f"train[{i}].gap", gap, "m", allow_zero=True) > TRAIN_GAP_MAX:
+                raise ModelError(f"train[{i}].gap", gap,
+                                 f"a number in [0, {TRAIN_GAP_MAX:g}] [m] (the clear distance "
+                                 "between the vehicles of one train)")
         object.__setattr__(self, "gaps", tuple(float(g) for g in gaps))
+
+
+TRAIN_GAP_MAX = 1000.0
+"""Largest gap [m] between the vehicles of a :class:`Train` (``[[train]] gap``): the clear
+distance between the vehicles of one train (about 1 m between buffers; 1000 m allows any
+spacing within the longest trains). Further apart, the vehicles are different trains; at
+1e16 m the wheels' positions lose the metres that part them in floating point
+(docs/campaign.md, "Ranges")."""
 
 
 @dataclass(frozen=True)

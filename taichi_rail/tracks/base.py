@@ -18,6 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ..defects import check_joint_start
 from ..errors import ModelError, check_plausible
 
 MAX_TRACK_DOFS = 2000
@@ -177,11 +178,17 @@ class TrackModel(ABC):
                              f"a track of at most {MAX_TRACK_DOFS} DOFs: these parameters "
                              f"give about {track.n_dof_estimate()} (shorten it or coarsen "
                              "its mesh)")
+        track.check_conditioning()
         return track
 
     def n_dof_estimate(self) -> int:
         """The track's DOF count (co-moving or mesh), for the size limit; 0 by default."""
         return 0
+
+    def check_conditioning(self) -> None:
+        """Refuse, when a campaign builds the track, parameters whose static start cannot be
+        solved in f64 (:class:`ModelError`); nothing by default."""
+        return None
 
     @classmethod
     def parameter_type(cls, name: str) -> type:
@@ -269,7 +276,9 @@ class TrackModel(ABC):
         the run. A dipped joint's ``"uniform"`` / ``"grid"`` apex lies in the stretch every
         wheel rolls over in full while recording, ``[origin + h, x_lead0 + distance +
         min(wheel_x) − h]`` (``h`` its half length); a numeric apex must be met by some
-        wheel while recording. Recording runs to the end of the run (every impact counts).
+        wheel while recording, and no wheel may start on its dip
+        (:func:`~taichi_rail.defects.check_joint_start`). Recording runs to the end of the
+        run (every impact counts).
         """
         wheel_x = np.asarray(wheel_x, dtype=float)
         origin = float(x_lead0 + warmup)
@@ -302,6 +311,8 @@ class TrackModel(ABC):
                                      f"{hi_all + h:.4g}] m, where the wheels pass during "
                                      "the recording window (track positions from where the "
                                      "leading wheel is when recording starts)")
+                else:
+                    check_joint_start(spec.position, h, x_lead0 + wheel_x)
             stretch = (lo, hi)
         return DefectSites(flat_origin=origin if defects.flats else None,
                            joint_stretch=stretch)

@@ -25,7 +25,8 @@ integrates. Comparing the two measures the finite model's error.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -68,6 +69,36 @@ class BeamFDTrack(TrackModel):
         check_positive("track.length", self.length, "m")
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, int) or self.nodes < 5:
             raise ModelError("track.nodes", self.nodes, "an integer >= 5")
+
+    CONDITION_MAX = 1.0e7
+    """Largest stiffness ratio ``4 / (λ h)⁴`` (the beam's ``16 EI/h⁴`` over the foundation's
+    ``κ``, with ``λ = (κ/4EI)^¼``) a campaign's beam may have. Finer, the static start's
+    Newton solve (nonlinear Hertz) stalls above its round-off floor in f64 and the run fails
+    after its planning, which costs minutes at 2000 nodes. Measured with loco-2dof: on the
+    default beam 1000, 1200 and 1400 nodes converge (ratio 1.1e7, 2.3e7, 4.3e7), 1600, 1800
+    and 2000 do not (7.3e7 to 1.8e8); with ``kappa = 1e6`` 300 and 400 nodes converge
+    (3.6e6, 1.2e7), 500 and 700 do not (2.8e7, 1.1e8) (docs/campaign.md, "Ranges")."""
+
+    def stiffness_ratio(self) -> float:
+        """``4 / (λ h)⁴`` [-]: the beam's largest nodal stiffness over the foundation's
+        (the conditioning of its static solve)."""
+        return 4.0 / (self.characteristic_wavenumber * self.spacing) ** 4
+
+    def check_conditioning(self) -> None:
+        """Refuse a node spacing so fine that :meth:`stiffness_ratio` exceeds
+        :data:`CONDITION_MAX` (:class:`ModelError` naming ``track.nodes``)."""
+        if self.stiffness_ratio() <= self.CONDITION_MAX:
+            return
+        h_min = (4.0 / self.CONDITION_MAX) ** 0.25 / self.characteristic_wavenumber
+        n_max = int(math.floor(self.length / h_min)) + 1
+        while n_max > 5 and replace(self, nodes=n_max).stiffness_ratio() > self.CONDITION_MAX:
+            n_max -= 1
+        raise ModelError("track.nodes", self.nodes,
+                         f"at most {n_max} nodes over track.length = {self.length:g} m with "
+                         f"these EI and kappa (a spacing >= {h_min:.3g} m): finer, the beam's "
+                         f"stiffness 16 EI/h^4 exceeds the foundation's by "
+                         f"{self.stiffness_ratio():.2g} > {self.CONDITION_MAX:.0e} and the "
+                         "static start's Newton solve stalls above f64 round-off")
 
     @property
     def spacing(self) -> float:

@@ -76,6 +76,7 @@ from functools import cached_property
 import numpy as np
 import scipy.linalg
 
+from ..defects import check_joint_start
 from ..errors import ModelError, check_positive
 from ..support_field import SupportVariability
 from ..supports import lift_off_active_set, support_element_forces
@@ -887,7 +888,8 @@ class FEDiscreteTrack(TrackModel):
         """Wheel flat: the first impact falls ``phase`` past sleeper ``k0``, the first
         sleeper at least half a bay ahead of the flatted wheel when recording starts, and
         recording ends just before the second impact (one circumference later). Dipped
-        joint: positions are measured from the sleeper nearest mid-track."""
+        joint: positions are measured from the sleeper nearest mid-track; no wheel may start
+        on a numeric apex's dip (:func:`~taichi_rail.defects.check_joint_start`)."""
         n_sx = self.n_sleepers + (int(distance / self.bay) + 2 if self.moving_window else 0)
         sx = self.bay * (0.5 + np.arange(n_sx))  # track coordinates (= mesh at t = 0)
         flat_origin = joint_origin = record_end = None
@@ -922,6 +924,8 @@ class FEDiscreteTrack(TrackModel):
                                      f"a dipped-joint apex within [{lo - spec.half_length:.4g}, "
                                      f"{hi + spec.half_length:.4g}] m, where the wheels pass "
                                      "during the recording window")
+                if isinstance(spec.position, float):
+                    check_joint_start(spec.position, spec.half_length, x_lead0 + wheel_x)
         if defects.hung:
             self._check_hung_sleepers(sx, wheel_x, x_lead0, warmup, distance, defects.hung)
         return DefectSites(flat_origin, joint_origin, record_end, wheel)

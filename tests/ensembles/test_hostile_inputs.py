@@ -468,3 +468,199 @@ def test_a_wheel_flat_on_moving_forces_is_refused(tmp_path, capsys):
                                 "--out", str(tmp_path / "s.zarr")])
     assert "defect.kind = 'wheel-flat'" in line and "moving forces" in line
     assert not (tmp_path / "s.zarr").exists()
+
+
+# ---------------------------------------------------------------- impossible defects and ranges
+DEFECT_CAMPAIGN = """
+[campaign]
+name = "d"
+[vehicle]
+preset = "{vehicle}"
+[track]
+model = "{track}"
+[irregularity]
+psd = "none"
+[run]
+speed = 20.0
+distance = {distance}
+warmup = {warmup}
+[ensemble]
+size = 2
+[[defect]]
+{defect}
+"""
+
+
+def _defect_campaign(track: str, defect: str, vehicle: str = "loco-2dof") -> str:
+    fe = track == "fe-discrete"
+    return DEFECT_CAMPAIGN.format(vehicle="bogie-ch6" if fe else vehicle, track=track,
+                                  distance=11.0 if fe else 4.0, warmup=7.0 if fe else 1.0,
+                                  defect=defect)
+
+
+@pytest.mark.parametrize("track", ["rigid", "fe-discrete"])
+def test_a_worn_flat_deeper_than_its_chord_is_refused(tmp_path, capsys, track):
+    """depth 0.3999 m on a 90 mm flat of a 0.4 m wheel ran with a 4.2 MN peak; a flat is at
+    most the chord's sagitta r − sqrt(r² − L²/4) = 2.539 mm deep (docs/campaign.md,
+    "defect")."""
+    text = _defect_campaign(track, 'kind = "wheel-flat"\nlength = 0.09\ndepth = 0.3999\n'
+                                   'radius = 0.4\nphase = 0.1')
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--out",
+                                str(tmp_path / "s.zarr")])
+    assert "defect.depth = 0.3999" in line and "0.00253931" in line, line
+    assert "r − sqrt(r² − L²/4)" in line and not (tmp_path / "s.zarr").exists()
+
+
+def test_the_flat_bounds_hold_in_the_api():
+    """The chord's own depth is allowed (it is the new flat's), a hair deeper is not; a
+    worn flat longer than the diameter has no chord; the radius is a wheel's."""
+    from taichi_rail.defects import WheelFlat, new_flat_chord_depth
+    from taichi_rail.errors import ModelError
+
+    sagitta = float(new_flat_chord_depth(0.09, 0.4))
+    assert WheelFlat(length=0.09, depth=sagitta, radius=0.4).depth == sagitta
+    assert WheelFlat().depth == 0.00093  # the thesis's flat is unchanged
+    for kw, key in ((dict(depth=sagitta * (1 + 1e-9)), "defect.depth"),
+                    (dict(length=0.85, depth=0.01), "defect.length"),
+                    (dict(radius=1e6, length=1.0), "defect.radius"),
+                    (dict(radius=0.01, length=0.009, depth=1e-4), "defect.radius")):
+        with pytest.raises(ModelError, match=key.replace(".", r"\.")) as err:
+            WheelFlat(**{"length": 0.09, "radius": 0.4, **kw})
+        assert isinstance(err.value, ValueError)
+
+
+def test_a_joint_longer_than_a_joint_is_refused(tmp_path, capsys):
+    """half_length = 1e4 m (a 100 m deep "dip") made every realisation unstable, exit 0;
+    a ramp is at most 3 m (docs/campaign.md, "defect")."""
+    text = _defect_campaign("rigid", 'kind = "dipped-joint"\nposition = 1.0\n'
+                                     'half_length = 1e4')
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--out",
+                                str(tmp_path / "s.zarr")])
+    assert "defect.half_length = 10000.0" in line and "(0, 3]" in line, line
+    assert not (tmp_path / "s.zarr").exists()
+
+
+@pytest.mark.parametrize("track", ["rigid", "fe-discrete"])
+def test_a_joint_whose_dip_holds_a_wheel_at_the_start_is_refused(tmp_path, capsys, track):
+    """A 3 m ramp of slope 0.1 under the wheels at rest flagged every realisation unstable
+    (exit 0): the wheels must start on level rail."""
+    position = 1.0 if track == "rigid" else 12.0  # the leading wheel starts at -1 m, 11 m
+    text = _defect_campaign(track, f'kind = "dipped-joint"\nposition = {position}\n'
+                                   "slope = 0.1\nhalf_length = 3.0")
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--out",
+                                str(tmp_path / "s.zarr")])
+    assert f"defect.position = {position}" in line and "start" in line, line
+
+
+def test_a_flat_of_a_huge_wheel_and_an_empty_recording_window_are_refused(tmp_path, capsys):
+    """A flat of radius 1e6 m on fe-discrete put the second impact (the window's end) at step
+    3.2e9, past the kernels' int32 step counter: "realisations 2, unstable 0", every
+    statistic null. The radius is now a wheel's, and a window that records no step is
+    refused when the case is planned (docs/campaign.md, "Fixed-mesh tracks")."""
+    from ensembles.case_plan import plan_case, recording_window
+    from ensembles.spec import load_campaign
+    from taichi_rail.errors import ModelError
+    from taichi_rail.records import RECORD_FOREVER
+
+    text = _defect_campaign("fe-discrete", 'kind = "wheel-flat"\nradius = 1e6\nlength = 1.0\n'
+                                           "phase = 0.1")
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--out",
+                                str(tmp_path / "s.zarr")])
+    assert "defect.radius = 1000000.0" in line and "[0.15, 1.1]" in line, line
+    # the largest wheel allowed (a 120 mm flat: the default 0.93 mm of a 90 mm one is
+    # deeper than its chord's 0.92 mm there) records its one impact inside the run
+    case = load_campaign(text.replace("radius = 1e6\nlength = 1.0",
+                                      "radius = 1.1\nlength = 0.12")).cases[0]
+    plan = plan_case(case)
+    assert 0 < plan.record_from < min(plan.record_to, plan.steps + 1) and plan.record_to < 2**31
+    # the window's own check: nothing recorded, a window past the counter, too many steps
+    with pytest.raises(ModelError, match="run.warmup") as err:
+        recording_window(case, plan.dt, plan.steps, plan.steps + 1, RECORD_FOREVER)
+    assert isinstance(err.value, ValueError) and "nothing" in str(err.value)
+    with pytest.raises(ModelError, match="run.warmup"):
+        recording_window(case, plan.dt, plan.steps, 10, 10)
+    assert recording_window(case, plan.dt, plan.steps, 10, 2**40) == (10, RECORD_FOREVER)
+    with pytest.raises(ModelError, match="run.distance"):
+        recording_window(case, plan.dt, RECORD_FOREVER, 10, RECORD_FOREVER)
+
+
+@pytest.mark.parametrize(("old", "new", "key", "words"), [
+    ("speed = 40.0", "speed = 5e-324", "run.speed", "(0.1, 300]"),
+    ("speed = 40.0", "speed = 0.05", "run.speed", "(0.1, 300]"),
+    ('[vehicle]\npreset = "flat-wagon"',
+     '[[train]]\npreset = "flat-wagon"\n[[train]]\npreset = "flat-wagon"\ngap = 1e308',
+     "train[1].gap", "[0, 1000]"),
+    ('[vehicle]\npreset = "flat-wagon"',
+     '[[train]]\npreset = "flat-wagon"\n[[train]]\npreset = "flat-wagon"\ngap = 1e16',
+     "train[1].gap", "[0, 1000]"),
+])
+def test_speeds_and_gaps_outside_their_physical_range(tmp_path, capsys, old, new, key, words):
+    """speed = 5e-324 gave ZeroDivisionError; gap = 1e308 an OverflowError in run and a
+    rear-wagon prediction unlike the front one (as at 1e16): docs/campaign.md, "Ranges"."""
+    assert old in SMALL
+    text = SMALL.replace(old, new)
+    for argv in (["predict", _campaign_file(tmp_path, text)],
+                 ["run", _campaign_file(tmp_path, text), "--out", str(tmp_path / "s.zarr")]):
+        line = _error_line(capsys, argv)
+        assert f"{key} = " in line and words in line, line
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_a_far_train_gap_predicts_the_rear_wagon_like_the_front(tmp_path, capsys):
+    """At the largest gap the two wagons are independent on discrete masses: the rear one's
+    prediction is the front one's (at 1e16 m it was not)."""
+    import json
+
+    text = SMALL.replace('[vehicle]\npreset = "flat-wagon"',
+                         '[[train]]\npreset = "flat-wagon"\n[[train]]\npreset = "flat-wagon"\n'
+                         "gap = 1000.0")
+    assert cli.main(["predict", _campaign_file(tmp_path, text), "--json"]) == 0
+    out = capsys.readouterr().out
+    stds = [w["predicted"]["std"] for w in json.loads(out[out.index("{"):])["cases"][0]["wheels"]]
+    assert stds[2:] == pytest.approx(stds[:2], rel=1e-9)
+
+
+def test_a_table_header_nested_2000_deep_is_one_line(tmp_path, capsys):
+    """A header [a.a.a...] 2000 levels deep parsed, then copying or printing it raised
+    RecursionError (docs/campaign.md, "Errors")."""
+    deep = ".".join(["a"] * 2000)
+    for text in (SMALL + f"\n[{deep}]\nx = 1\n",
+                 SMALL.replace("[run]", f"[run.{deep}]\nx = 1\n[run]"),
+                 SMALL + f'\n[sweep]\n"run.speed" = [10.0]\n[campaign.{deep}]\nx = 1\n'):
+        line = _error_line(capsys, ["predict", _campaign_file(tmp_path, text)])
+        assert "campaign file" in line and "nest at most 32 levels" in line, line
+
+
+def test_a_deep_or_cyclic_dict_is_refused_by_the_api():
+    from ensembles import api
+    from ensembles.spec import CampaignError, load_campaign
+
+    deep: dict = {"x": 1}
+    for _ in range(2000):
+        deep = {"a": deep}
+    cyclic: dict = {"name": "c"}
+    cyclic["self"] = cyclic
+    for spec in ({"campaign": {"name": "d"}, "run": deep}, {"campaign": cyclic}):
+        with pytest.raises(CampaignError, match="nest at most 32") as err:
+            api.load_campaign(spec)
+        assert isinstance(err.value, ValueError)
+    assert load_campaign(SMALL).name  # a valid campaign nests far less
+
+
+def test_a_beam_mesh_too_fine_for_its_static_start_is_refused_at_once(tmp_path, capsys):
+    """beam-fd nodes = 2000 planned for 142 s, then failed with "no static equilibrium": the
+    static start's Newton solve stalls above f64 round-off once the beam's 16 EI/h⁴
+    outweighs κ by more than 1e7 (docs/campaign.md, "Ranges"). Refused when the campaign
+    loads, naming the largest node count; that count still loads."""
+    import time
+
+    text = SMALL.replace('model = "discrete-masses"', 'model = "beam-fd"\nnodes = 2000')
+    start = time.perf_counter()
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--out",
+                                str(tmp_path / "s.zarr")])
+    assert time.perf_counter() - start < 30.0
+    assert "track.nodes = 2000" in line and "at most 971 nodes" in line, line
+    assert not (tmp_path / "s.zarr").exists()
+    from ensembles.spec import load_campaign
+
+    assert load_campaign(text.replace("nodes = 2000", "nodes = 971")).cases[0]
