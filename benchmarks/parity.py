@@ -39,15 +39,16 @@ CASES: dict[str, tuple[str, dict]] = {
                                                  "run.distance": 120.0, "run.warmup": 40.0}),
     "bogie-beam-newmark": ("ch5_hertz_linearisation.toml", {"run.distance": 40.0,
                                                             "run.warmup": 20.0}),
-    # with the campaign's kept force history (record.histories = 1)
-    "flat-fe-rk4": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.warmup": 1.0,
-                                            "run.distance": 3.0}),
-    "flat-fe-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
-    # the two cases above run the default mesh (4 elements per bay with the interior
-    # flexibility in series with the contact; on the thesis mesh with the option lavapipe
-    # agreed with the CPU to 1.7e-14 with RK4, 3.8e-14 with Newmark); this one the thesis
-    # mesh (2 elements per bay, no interior flexibility; lavapipe against the CPU: 4.3e-14
-    # in 213 s, where the two default-mesh cases above had not finished after 15 min)
+    # with the campaign's kept force history (record.histories = 1), on the default mesh
+    # (4 elements per bay with the interior flexibility in series with the contact); the
+    # shortest run the flat allows (its first impact in any phase): lavapipe takes about
+    # 0.1 s per step of this mesh (measured: Newmark 2424 steps in 347 s, 5.6e-14 from the
+    # CPU), so RK4 runs at 40 m/s (2116 steps, where 10 m/s takes 8461)
+    "flat-fe-rk4": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.speed": 40.0,
+                                            "run.warmup": 0.1, "run.distance": 1.2}),
+    "flat-fe-newmark": ("ch6_wheel_flat.toml", {"run.warmup": 0.1, "run.distance": 1.2}),
+    # the thesis mesh (2 elements per bay, no interior flexibility; lavapipe against the
+    # CPU: 4.3e-14 in 213 s)
     "flat-fe-thesis-newmark": ("ch6_wheel_flat.toml", {
         "run.warmup": 1.0, "run.distance": 2.0, "track.elements_per_bay": 2,
         "track.interior_flexibility": False}),

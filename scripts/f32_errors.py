@@ -45,6 +45,11 @@ EXTRA_CASES: dict[str, tuple[str, dict]] = {
     "bogie-beam-rk4": ("ch5_hertz_linearisation.toml", {"run.integrator": "rk4",
                                                         "run.distance": 40.0,
                                                         "run.warmup": 20.0}),
+    # the flat on fe-discrete at 10 m/s over 3 m, as measured for the table of
+    # docs/architecture.md, "Single precision" (the parity case flat-fe-rk4 runs shorter
+    # and faster, for lavapipe)
+    "flat-fe-rk4-3m": ("ch6_wheel_flat.toml", {"run.integrator": "rk4", "run.warmup": 1.0,
+                                               "run.distance": 3.0}),
     "class181-bridge-rk4": ("ch7_impact_factors.toml", {"run.integrator": "rk4",
                                                         "run.warmup": 1.0,
                                                         "run.distance": 3.0}),

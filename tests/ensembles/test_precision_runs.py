@@ -28,7 +28,7 @@ def campaigns() -> dict[str, dict]:
     wagon = reduced("wagon-masses-rk4")
     wagon["run"].update(distance=80.0, warmup=20.0)
     flat = reduced("flat-fe-rk4")
-    flat["run"].update(distance=2.0, warmup=1.0)
+    flat["run"].update(distance=2.0, warmup=1.0, speed=10.0)
     # a moving window over random supports: the kernel shifts the supports, which must come
     # back from the f32 copies (without that, 0.16 off: docs/architecture.md)
     window = reduced("ch6-long-window")
