@@ -200,10 +200,8 @@ def kernel_key(case, plan) -> tuple:
     """What the compiled kernel of ``case`` depends on (module docstring, step 2)."""
     import numpy as np
 
-    from taichi_rail.kernels import BandedTrackHook, MeshTrackHook
-
     model = plan.model
-    hook = MeshTrackHook(model) if model.on_fixed_mesh else BandedTrackHook(model)
+    hook = model.track_hook_type()(model)
     coupling = ((np.asarray(model.A_K) != 0) | (np.asarray(model.A_C) != 0),
                 np.asarray(model.W) != 0)
     return (plan.track_model, hook.key, model.n_w, bool(model.linear),

@@ -442,7 +442,7 @@ def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
     ballast factors (R, n_s) (``None`` without hung sleepers); ``size`` is the case's number
     of realisations (for ``"grid"`` phases)."""
     d = plan.defects
-    layout = getattr(plan.model, "supports", None)
+    layout = plan.model.supports
     if not d and layout is None:
         return profiles, None
     track = case.system.track

@@ -33,10 +33,11 @@ from typing import Any
 
 import numpy as np
 
-from taichi_rail import fixed_mesh_model, kernels
-from taichi_rail.co_moving_model import EnsembleState
+from taichi_rail import kernels
+from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
 from taichi_rail.integrators import get_integrator
 from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
+from taichi_rail.time_domain_model import TimeDomainModel
 
 from .case_plan import CasePlan, plan_case, realisation_inputs, track_outputs
 from .prediction import predict_case
@@ -230,18 +231,13 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
                       smooth_rms=smooth_rms)
 
 
-def initial_state(model, profiles, support: np.ndarray | None = None) -> EnsembleState:
-    """Static equilibrium of every realisation of a chunk (either kind of model) for its
-    profile grid (irregularity and wheel flats under the wheels at t = 0) and ballast
-    factors ``support`` (R, n_s) of a fixed-mesh track."""
+def initial_state(model: TimeDomainModel, profiles: ProfileGrid,
+                  support: np.ndarray | None = None) -> EnsembleState:
+    """Static equilibrium of every realisation of a chunk (either kind of model,
+    :meth:`~taichi_rail.time_domain_model.TimeDomainModel.initial_state`) for its profile
+    grid (irregularity and wheel flats under the wheels at t = 0) and ballast factors
+    ``support`` (R, n_s) of a fixed-mesh track."""
     R, nw = profiles.values.shape[0], model.n_w
     X0 = np.broadcast_to(profiles.x0 + model.wheel_x, (R, nw)).copy()
     xi0 = profiles.at(X0) + profiles.flat_depth(0.0)
-    if not model.on_fixed_mesh:
-        return EnsembleState.at_rest(model, xi0)
-    y = np.ascontiguousarray(fixed_mesh_model.static_equilibrium(model, xi0, support))
-    force = np.ascontiguousarray(model.contact_forces(y, xi0, 0.0,
-                                                      model.position_offset(support)))
-    sup = None if support is None else np.ascontiguousarray(support, dtype=np.float64)
-    return EnsembleState(y=y, v=np.zeros_like(y), a_prev=np.zeros_like(y), force=force,
-                         support=sup)
+    return model.initial_state(xi0, support)

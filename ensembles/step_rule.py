@@ -41,6 +41,7 @@ import scipy.linalg
 
 from taichi_rail import fixed_mesh_model
 from taichi_rail.integrators import linearised_matrices
+from taichi_rail.time_domain_model import TimeDomainModel
 
 PROFILE_RESOLUTION = 0.35
 """``omega dt`` [-] at the top of the irregularity band (1 % phase error)."""
@@ -87,7 +88,7 @@ class StepChoice:
         return min(self.limits, key=self.limits.get)
 
 
-def accuracy_dt(case: Any, model: Any, lin: Any) -> StepChoice:
+def accuracy_dt(case: Any, model: TimeDomainModel, lin: Any) -> StepChoice:
     """The :class:`StepChoice` of a campaign case (module docstring) with its planned
     ``model`` (either kind) and linearised system ``lin`` (co-moving tracks, else
     ``None``)."""
@@ -104,8 +105,7 @@ def accuracy_dt(case: Any, model: Any, lin: Any) -> StepChoice:
                              else CONTACT_RESOLUTION) / omega
     if case.defects.flats or case.defects.joints:
         limits["defect"] = defect_dt(case)
-    if model.on_fixed_mesh:
-        limits["mesh"] = model.mesh.element_length / (c * ELEMENT_STEPS)
+    limits.update(model.implicit_step_limits(ELEMENT_STEPS))  # "mesh" on a fixed mesh
     return StepChoice(dt=min(limits.values()), limits=limits, contact_frequency=f_c)
 
 

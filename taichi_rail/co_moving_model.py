@@ -29,7 +29,7 @@ between two nodes gets two weights).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import ClassVar, Protocol
+from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
@@ -38,6 +38,10 @@ from .contact import static_compression
 from .errors import ModelError
 from .system import LinearSystem, System, assemble
 from .vehicles import GRAVITY
+
+if TYPE_CHECKING:
+    from .implicit import TrackOperators
+    from .kernels.contract import TrackHook
 
 ROUNDOFF_FLOOR = 1e-11
 """Relative Newton step below which a step that no longer shrinks is taken as converged (the
@@ -49,7 +53,8 @@ MAX_BAND = 8
 
 @dataclass(frozen=True)
 class EnsembleModel:
-    """Everything the integrators need about a case except the per-realisation arrays.
+    """Everything the integrators need about a case except the per-realisation arrays: the
+    co-moving tracks' :class:`~taichi_rail.time_domain_model.TimeDomainModel`.
 
     Attributes
     ----------
@@ -100,8 +105,11 @@ class EnsembleModel:
     speed: float
     prescribed: bool = False
 
-    on_fixed_mesh: ClassVar[bool] = False
-    """The track DOFs travel with the vehicle (see :class:`IntegrableModel`)."""
+    supports: ClassVar[None] = None
+    """No support array: co-moving tracks have no per-realisation supports
+    (:class:`~taichi_rail.time_domain_model.TimeDomainModel`)."""
+    interior_flexibility: ClassVar[bool] = False
+    """No compliance in series with the Hertz springs."""
 
     @property
     def n(self) -> int:
@@ -191,34 +199,52 @@ class EnsembleModel:
                     E[j, i] -= self.contact_weight[j, s]
         return E
 
+    # the time-domain model protocol's track part (taichi_rail.time_domain_model;
+    # docs/architecture.md, "One model, two domains")
+    def contact_law(self, delta: np.ndarray, t: float = 0.0,
+                    offset: float | np.ndarray = 0.0) -> np.ndarray:
+        """Contact forces (R, n_w) [N] for compressions ``delta`` (R, n_w) [m]: the plain
+        Hertz law (nothing in series with it on a co-moving track)."""
+        return self.contact_force(delta)
 
-class IntegrableModel(Protocol):
-    """What the integrators (the numpy reference and the Taichi kernel), the static start and
-    the runner need of a model: :class:`EnsembleModel` (co-moving tracks) and
-    :class:`~taichi_rail.fixed_mesh_model.MeshEnsembleModel` (fixed meshes) both are one."""
+    def local_flexibility(self, t: float = 0.0, offset: float | np.ndarray = 0.0
+                          ) -> np.ndarray:
+        """No interior flexibility: zeros (n_w,) [m/N]."""
+        return np.zeros(self.n_w)
 
-    n_v: int
-    n_t: int
-    n_w: int
-    wheel_x: np.ndarray
-    static_loads: np.ndarray
-    k_H: np.ndarray
-    delta_s: np.ndarray
-    c_H: float
-    linear: bool
-    speed: float
-    prescribed: bool
-    """The contact forces are the static loads (moving forces)."""
-    on_fixed_mesh: bool
-    """The wheels move over a fixed mesh (``mesh``, time-dependent contact) rather than
-    a track whose DOFs travel with them."""
+    def rail_under_wheels(self, y: np.ndarray, P: np.ndarray, t: float = 0.0,
+                          offset: float | np.ndarray = 0.0) -> np.ndarray:
+        """The recorded rail displacement (R, n_w) [m]: :meth:`rail_displacement`."""
+        return self.rail_displacement(y, t, offset)
 
-    @property
-    def n(self) -> int:
-        """State size per realisation [-]."""
+    def shift_window(self, y: np.ndarray, v: np.ndarray, a: np.ndarray,
+                     support: np.ndarray | None) -> None:
+        """No moving window (:meth:`window_offset` is always 0): never shifts."""
+        return None
 
-    def contact_force(self, delta: np.ndarray) -> np.ndarray:
-        """Contact forces [N] for compressions [m] (…, n_w)."""
+    def track_hook_type(self) -> type[TrackHook]:
+        """The kernel's hook of every co-moving track,
+        :class:`~taichi_rail.kernels.co_moving_hook.BandedTrackHook`."""
+        from .kernels.co_moving_hook import BandedTrackHook
+
+        return BandedTrackHook
+
+    def initial_state(self, xi0: np.ndarray, support: np.ndarray | None = None
+                      ) -> EnsembleState:
+        """Static equilibrium at rest for start irregularities ``xi0`` (R, n_w) [m]
+        (:meth:`EnsembleState.at_rest`; ``support``: unused, no supports)."""
+        return EnsembleState.at_rest(self, xi0)
+
+    def implicit_step_limits(self, element_steps: int) -> dict[str, float]:
+        """No element to cross on a co-moving track: no candidate."""
+        return {}
+
+    def implicit_track(self, c_v: float, c_d: float) -> TrackOperators:
+        """Newmark's banded track operators with ``c_v = gamma dt`` [s], ``c_d = beta dt²``
+        [s²] (:func:`~taichi_rail.implicit.banded_track_operators`)."""
+        from .implicit import banded_track_operators
+
+        return banded_track_operators(self, c_v, c_d)
 
 
 def newton_converged(rel: np.ndarray, previous: np.ndarray, tol: float) -> np.ndarray:

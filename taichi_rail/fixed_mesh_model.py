@@ -27,14 +27,20 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import ClassVar
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 from scipy import sparse
 from scipy.sparse import linalg as sparse_linalg
 
-from .co_moving_model import hertz_force, hertz_slope, newton_converged, vehicle_arrays
+from .co_moving_model import (
+    EnsembleState,
+    hertz_force,
+    hertz_slope,
+    newton_converged,
+    vehicle_arrays,
+)
 from .contact import (
     check_series,
     series_hertz_force,
@@ -46,6 +52,10 @@ from .integrators import get_integrator, state_eigenvalues
 from .integrators import step_bound as damped_step_bound
 from .supports import lift_off_active_set
 from .tracks.fixed_mesh_description import FixedMesh
+
+if TYPE_CHECKING:
+    from .implicit import TrackOperators
+    from .kernels.contract import TrackHook
 
 PAD_MAX, BALLAST_MAX, RAIL_MOMENT_MAX = range(3)
 """Columns of the track statistics (R, 3 + n_probes): max pad and ballast force [N] over the
@@ -96,7 +106,8 @@ class SupportLayout:
 
 @dataclass(frozen=True)
 class MeshEnsembleModel:
-    """A vehicle (or moving forces) on a :class:`FixedMesh`: the arrays both integrators use.
+    """A vehicle (or moving forces) on a :class:`FixedMesh`: the arrays both integrators use;
+    the fixed meshes' :class:`~taichi_rail.time_domain_model.TimeDomainModel`.
 
     Attributes: as :class:`~taichi_rail.co_moving_model.EnsembleModel` for the vehicle part
     (``n_v``, ``wheel_dofs``, ``A_K``, ``A_C``, ``g_v``, ``W``, ``wheel_x``, ``static_loads``,
@@ -130,7 +141,6 @@ class MeshEnsembleModel:
     x_lead0: float
     prescribed: bool = False
     supports: SupportLayout | None = None
-    on_fixed_mesh: ClassVar[bool] = True
 
     def position_offset(self, support: np.ndarray | None) -> float | np.ndarray:
         """The ``offset`` argument [m] that puts each realisation's wheels where its start
@@ -303,6 +313,60 @@ class MeshEnsembleModel:
         for k, (_, dofs, w) in enumerate(m.probes):
             out[:, N_TRACK_STATS_BASE + k] = u[:, dofs] @ w
         return out
+
+    # the time-domain model protocol's track part (taichi_rail.time_domain_model;
+    # docs/architecture.md, "One model, two domains")
+    def contact_law(self, delta: np.ndarray, t: float = 0.0,
+                    offset: float | np.ndarray = 0.0) -> np.ndarray:
+        """Contact forces (R, n_w) [N] for geometric compressions ``delta`` (R, n_w) [m] at
+        time ``t`` [s]: :meth:`series_force` with the interior flexibility under the wheels
+        where the mesh has one, else the plain law."""
+        if self.interior_flexibility:
+            return self.series_force(delta, self.local_flexibility(t, offset))
+        return self.contact_force(delta)
+
+    def shift_window(self, y: np.ndarray, v: np.ndarray, a: np.ndarray,
+                     support: np.ndarray | None) -> None:
+        """One advance of the moving window in place: the track part of ``y, v, a`` (R, n)
+        (:meth:`FixedMesh.shift`) and, with a :class:`SupportLayout`, the support array
+        (:meth:`SupportLayout.shift`)."""
+        nv = self.n_v
+        self.mesh.shift(y[:, nv:], v[:, nv:], a[:, nv:])
+        if self.supports is not None and support is not None:
+            self.supports.shift(support)
+
+    def track_hook_type(self) -> type[TrackHook]:
+        """The kernel's hook of every fixed mesh,
+        :class:`~taichi_rail.kernels.fixed_mesh_hook.MeshTrackHook`."""
+        from .kernels.fixed_mesh_hook import MeshTrackHook
+
+        return MeshTrackHook
+
+    def initial_state(self, xi0: np.ndarray, support: np.ndarray | None = None
+                      ) -> EnsembleState:
+        """Static equilibrium at rest (:func:`static_equilibrium`) for irregularity and wheel
+        defects ``xi0`` (R, n_w) [m] and the support array ``support`` (kept in the state,
+        float64; ``None``: nominal supports), with its contact forces
+        (:meth:`contact_forces`, each realisation's start offset applied)."""
+        y = np.ascontiguousarray(static_equilibrium(self, xi0, support))
+        force = np.ascontiguousarray(self.contact_forces(y, xi0, 0.0,
+                                                         self.position_offset(support)))
+        sup = None if support is None else np.ascontiguousarray(support, dtype=np.float64)
+        return EnsembleState(y=y, v=np.zeros_like(y), a_prev=np.zeros_like(y), force=force,
+                             support=sup)
+
+    def implicit_step_limits(self, element_steps: int) -> dict[str, float]:
+        """``"mesh"``: the time [s] a wheel takes to cross one element over
+        ``element_steps`` (the consistent load moves through the shape functions, whose
+        derivatives jump at the nodes)."""
+        return {"mesh": self.mesh.element_length / (self.speed * element_steps)}
+
+    def implicit_track(self, c_v: float, c_d: float) -> TrackOperators:
+        """Newmark's track operators on the mesh with ``c_v = gamma dt`` [s], ``c_d = beta
+        dt²`` [s²] (:func:`~taichi_rail.implicit.mesh_track_operators`)."""
+        from .implicit import mesh_track_operators
+
+        return mesh_track_operators(self, c_v, c_d)
 
 
 def build_mesh_model(system, *, x_lead0: float) -> MeshEnsembleModel:

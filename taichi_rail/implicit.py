@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.sparse import csgraph, csr_matrix
@@ -76,8 +76,25 @@ class ImplicitOperators:
     effective: np.ndarray
 
 
+class TrackOperators(NamedTuple):
+    """The track's part of :class:`ImplicitOperators`, as a model gives it
+    (:meth:`~taichi_rail.time_domain_model.TimeDomainModel.implicit_track`).
+
+    Attributes
+    ----------
+    factor: :attr:`ImplicitOperators.track_factor`. response:
+        :attr:`ImplicitOperators.track_response`. effective: the track block (n_t, n_t) of
+        :attr:`ImplicitOperators.effective` (``A_t^-1``; fixed mesh: ``S_t^-1 M``).
+    """
+
+    factor: np.ndarray
+    response: np.ndarray
+    effective: np.ndarray
+
+
 def operators(model: Any, integrator: Any, dt: float) -> ImplicitOperators:
-    """The :class:`ImplicitOperators` of ``model`` (either kind) for ``integrator`` (its
+    """The :class:`ImplicitOperators` of ``model`` (a
+    :class:`~taichi_rail.time_domain_model.TimeDomainModel`, either kind) for ``integrator`` (its
     ``beta``, ``gamma``) at ``dt`` [s]; cached (the model is kept alive with them, so its
     ``id`` is not reused)."""
     key = (id(model), float(dt), float(integrator.beta), float(integrator.gamma))
@@ -93,17 +110,16 @@ def operators(model: Any, integrator: Any, dt: float) -> ImplicitOperators:
 
 
 def _build(model: Any, c_v: float, c_d: float) -> ImplicitOperators:
+    # the model is annotated Any: the protocol module names TrackOperators from here, so
+    # importing it back would be an import cycle (tests/test_import_graph.py)
     nv, nt = model.n_v, model.n_t
     vehicle, ranges, Hv = _vehicle(model, c_v, c_d)
-    if model.on_fixed_mesh:
-        factor, response, Et = _mesh_track(model, c_v, c_d)
-    else:
-        factor, response, Et = _banded_track(model, c_v, c_d, Hv)
+    track = model.implicit_track(c_v, c_d)
     effective = np.zeros((nv + nt, nv + nt))
     effective[:nv, :nv] = Hv
-    effective[nv:, nv:] = Et
+    effective[nv:, nv:] = track.effective
     return ImplicitOperators(c_v=float(c_v), c_d=float(c_d), vehicle=vehicle, ranges=ranges,
-                             track_factor=factor, track_response=response,
+                             track_factor=track.factor, track_response=track.response,
                              effective=effective)
 
 
@@ -145,11 +161,15 @@ def vehicle_blocks(A_K: np.ndarray, A_C: np.ndarray) -> list[tuple[int, int]]:
     return sorted(blocks)
 
 
-def _banded_track(model: Any, c_v: float, c_d: float, Hv: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def banded_track_operators(model: Any, c_v: float, c_d: float) -> TrackOperators:
+    """The track operators of a co-moving track (an
+    :class:`~taichi_rail.co_moving_model.EnsembleModel`, lumped mass): ``A_t = I + c_v
+    M^-1 C + c_d M^-1 K`` in banded factor storage, ``[F_t | Zᵀ]`` and ``A_t^-1``
+    (:class:`ImplicitOperators`); placeholders of one element without track DOFs."""
     nv, nt, nw, b = model.n_v, model.n_t, model.n_w, model.band
     if nt == 0:
-        return np.zeros((1, 1)), np.zeros((max(nw, 1), max(nw, 1) + 1)), np.zeros((0, 0))
+        return TrackOperators(np.zeros((1, 1)), np.zeros((max(nw, 1), max(nw, 1) + 1)),
+                              np.zeros((0, 0)))
     A = (np.eye(nt) + c_v * from_band(np.asarray(model.track_C), nt)
          + c_d * from_band(np.asarray(model.track_K), nt))
     factor = triangular_factor(A, b)
@@ -164,13 +184,16 @@ def _banded_track(model: Any, c_v: float, c_d: float, Hv: np.ndarray
                 rails[j, i - nv] += model.contact_weight[j, s]
     Z = Ainv @ loads  # (n_t, n_w): the track's accelerations per newton at each wheel
     response = np.ascontiguousarray(np.hstack([rails @ Z, Z.T]))
-    return factor, response, Ainv
+    return TrackOperators(factor, response, Ainv)
 
 
-def _mesh_track(model: Any, c_v: float, c_d: float
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def mesh_track_operators(model: Any, c_v: float, c_d: float) -> TrackOperators:
+    """The track operators of a fixed mesh (a
+    :class:`~taichi_rail.fixed_mesh_model.MeshEnsembleModel`, consistent mass): the banded
+    Cholesky factor of ``S_t = M + c_v C_s + c_d K_s`` with every support element at its
+    nominal stiffness and damping, ``S_t^-1`` and ``S_t^-1 M`` (:class:`ImplicitOperators`)."""
     m = model.mesh
     S = m.M + c_v * m.support_damping() + c_d * m.support_stiffness(np.ones(m.n_s))
     factor = triangular_factor(S, m.band)
     Sinv = np.linalg.inv(S)
-    return factor, np.ascontiguousarray(Sinv), Sinv @ m.M
+    return TrackOperators(factor, np.ascontiguousarray(Sinv), Sinv @ m.M)

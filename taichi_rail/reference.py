@@ -13,25 +13,24 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .co_moving_model import EnsembleModel, EnsembleState, ProfileGrid
+from .co_moving_model import EnsembleState, ProfileGrid
 from .implicit import operators
 from .integrators import Integrator, get_integrator
 from .records import Records
+from .time_domain_model import TimeDomainModel
 
 
-def contact_forces(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid,
+def contact_forces(model: TimeDomainModel, y: np.ndarray, profiles: ProfileGrid,
                    t: float, offset: float = 0.0) -> np.ndarray:
     """Contact forces (R, n_w) [N] for displacements ``y`` (R, n) at time ``t`` [s]
-    (irregularity and wheel flats; the rail under the wheels where they are at ``t``)."""
+    (irregularity and wheel flats; the rail under the wheels where they are at ``t``; the
+    model's contact law, in series with an interior flexibility where it has one)."""
     if model.prescribed:
         return np.broadcast_to(model.static_loads, (y.shape[0], model.n_w)).copy()
-    delta = compressions(model, y, profiles, t, offset)
-    if getattr(model, "interior_flexibility", False):  # a fixed mesh's, in series
-        return model.series_force(delta, model.local_flexibility(t, offset))
-    return model.contact_force(delta)
+    return model.contact_law(compressions(model, y, profiles, t, offset), t, offset)
 
 
-def compressions(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid, t: float,
+def compressions(model: TimeDomainModel, y: np.ndarray, profiles: ProfileGrid, t: float,
                  offset: float = 0.0) -> np.ndarray:
     """Hertz compressions (R, n_w) [m] of displacements ``y`` (R, n) at time ``t`` [s]."""
     X = profiles.x0 + model.speed * t + model.wheel_x[None, :]
@@ -40,7 +39,7 @@ def compressions(model: EnsembleModel, y: np.ndarray, profiles: ProfileGrid, t: 
     return model.compression(y, xi, t, offset)
 
 
-def implicit_rhs(model: EnsembleModel, integrator: Integrator, profiles: ProfileGrid,
+def implicit_rhs(model: TimeDomainModel, integrator: Integrator, profiles: ProfileGrid,
                  dt: float, offset: float) -> dict:
     """What an implicit integrator's :meth:`~taichi_rail.integrators.Newmark.numpy_step`
     needs besides ``accel`` and ``contact``: the operators, the compressions, the contact
@@ -61,7 +60,7 @@ def implicit_rhs(model: EnsembleModel, integrator: Integrator, profiles: Profile
                 - model.acceleration(z, z, np.zeros((nw, nw)), t, None, offset)).T
 
     local = None
-    if getattr(model, "interior_flexibility", False):
+    if model.interior_flexibility:
         def local(t: float) -> np.ndarray:
             return model.local_flexibility(t, offset)
 
@@ -71,7 +70,7 @@ def implicit_rhs(model: EnsembleModel, integrator: Integrator, profiles: Profile
                 loads=loads, static=model.static_loads, prescribed=model.prescribed)
 
 
-def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
+def advance(model: TimeDomainModel, integrator: str | Integrator, state: EnsembleState,
             records: Records, profiles: ProfileGrid, *, steps: int, dt: float) -> None:
     """Advance ``state`` by ``steps`` steps of ``dt`` [s] in place, updating ``records``.
 
@@ -84,16 +83,16 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
     steps: number of steps. dt: time step [s].
     """
     integ = get_integrator(integrator)
-    layout = getattr(model, "supports", None)
+    layout = model.supports
     if layout is not None and layout.offsets and state.support is not None:
         _advance_each(model, integ, state, records, profiles, steps=steps, dt=dt)
         return
     profiles.check_covers(model, (state.step + steps) * dt)
     y, v, ap = state.y, state.v, state.a_prev
     P = state.force
-    sc = state.support
-    if layout is not None and sc is not None and model.mesh.window_bay > 0:
-        sc = sc.copy()  # shifted with the window below; state.support gets the result
+    # a copy: a moving window shifts it below (model.shift_window), and state.support gets
+    # the result
+    sc = None if state.support is None else state.support.copy()
 
     y, v, ap = y.copy(), v.copy(), ap.copy()
     for k in range(steps):
@@ -101,10 +100,7 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
         t_next = (s + 1) * dt
         off = model.window_offset(s, dt)
         if s > 0 and off != model.window_offset(s - 1, dt):
-            nv = model.n_v
-            model.mesh.shift(y[:, nv:], v[:, nv:], ap[:, nv:])
-            if layout is not None and sc is not None:
-                layout.shift(sc)
+            model.shift_window(y, v, ap, sc)
 
         def accel(y, v, P, t, off=off):
             return model.acceleration(y, v, P, t, sc, off)
@@ -117,13 +113,11 @@ def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleS
             rhs.__dict__.update(implicit_rhs(model, integ, profiles, dt, off))
         y, v, ap = integ.numpy_step(rhs, s, dt, y, v, ap, P)
         P = force(y, t_next)
-        rail = (model.rail_under_wheels(y, P, t_next, off)
-                if getattr(model, "interior_flexibility", False)
-                else model.rail_displacement(y, t_next, off))
+        rail = model.rail_under_wheels(y, P, t_next, off)
         records.update(s + 1, P, model.static_loads, dt, rail,
                        model.track_record(y, v, t_next, sc, off))
     state.y[...], state.v[...], state.a_prev[...], state.force[...] = y, v, ap, P
-    if sc is not None and sc is not state.support:
+    if sc is not None:
         state.support[...] = sc
     state.step += steps
 

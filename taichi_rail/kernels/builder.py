@@ -25,13 +25,12 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ..co_moving_model import EnsembleModel
 from ..contact import SERIES_ITERATIONS
 from ..integrators import Integrator, get_integrator
 from ..packs import check_pack, pack_functions
 from ..records import ABOVE, COUNT, LOSS, MAX, MIN, RAIL_MAX, SUM, SUMSQ, UPCROSS
+from ..time_domain_model import TimeDomainModel
 from .cast import KernelArrays
-from .co_moving_hook import BandedTrackHook
 from .contract import (
     UNROLL_WHEELS,
     ExcitationData,
@@ -44,7 +43,6 @@ from .contract import (
     VehicleData,
     WheelData,
 )
-from .fixed_mesh_hook import MeshTrackHook
 from .loop_limit import completed_function
 from .origin import launch_steps, rebase
 from .pool import MODEL_GROUPS, POOLED_KINDS, PoolLayout
@@ -212,7 +210,10 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     ld, put, ld4, put4 = pk.ld, pk.put, pk.ld4, pk.put4
     row, set_row, set_row_at = pk.row, pk.set_row, pk.set_row_at
     splat, vsqrt, vcos = pk.splat, pk.vsqrt, pk.vcos
-    rail, track_accel, track_record, window, shift = hook.built(ti, pk)
+    track_functions = hook.built(ti, pk)  # contract.TrackFunctions
+    rail, track_accel = track_functions.rail, track_functions.accel
+    track_record, window, shift = (track_functions.record, track_functions.window,
+                                   track_functions.shift)
     # the interior flexibility in series with the Hertz contact (a fixed mesh's option;
     # kernels without it compile exactly the code of before)
     interior = bool(getattr(hook, "interior_flexibility", False)) and not prescribed
@@ -507,8 +508,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         return kernel
 
     return EnsembleKernel(make, types, integ.work, pooled, settings.float_dtype,
-                          rebase=settings.precision != "f64" and isinstance(hook,
-                                                                             BandedTrackHook))
+                          rebase=settings.precision != "f64" and hook.launch_origin)
 
 
 def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,
@@ -522,8 +522,11 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
     compression ``delta0 - (F + G) P``), or ``None``."""
     interior = local is not None
     ld, put, splat, vsqrt = pk.ld, pk.put, pk.splat, pk.vsqrt
-    track_effective, track_respond, track_flex = hook.implicit_functions(ti, pk)
-    track_accel = hook.built(ti, pk)[1]
+    implicit_functions = hook.implicit_functions(ti, pk)  # contract.ImplicitTrackFunctions
+    track_effective, track_respond, track_flex = (implicit_functions.effective,
+                                                  implicit_functions.respond,
+                                                  implicit_functions.flex)
+    track_accel = hook.built(ti, pk).accel
 
     @ti.func
     def vehicle_forces(model: ti.template(), u: ti.template(), ud: ti.template(), p, i):
@@ -617,13 +620,13 @@ def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: b
                 flexibility=flexibility, respond=respond)
 
 
-def kernel_for(model: EnsembleModel, integrator: str | Integrator,
+def kernel_for(model: TimeDomainModel, integrator: str | Integrator,
                hook: TrackHook | None = None, flats: tuple[bool, ...] | None = None,
                pack: int | None = None, new_flats: bool = False
                ) -> tuple[EnsembleKernel, TrackHook]:
-    """The (cached) compiled kernel and the hook for ``model`` (an
-    :class:`~taichi_rail.co_moving_model.EnsembleModel` or a
-    :class:`~taichi_rail.fixed_mesh_model.MeshEnsembleModel`) and ``integrator``; ``flats``: which
+    """The (cached) compiled kernel and the hook for ``model`` (either kind: its
+    :meth:`~taichi_rail.time_domain_model.TimeDomainModel.track_hook_type`) and
+    ``integrator``; ``flats``: which
     wheels carry a wheel flat; ``pack``: realisations per lane (``None``: the backend's,
     :func:`taichi_rail.backend.pack_size`); ``new_flats``: whether any is a new (chord)
     flat."""
@@ -632,7 +635,7 @@ def kernel_for(model: EnsembleModel, integrator: str | Integrator,
     integ = get_integrator(integrator)
     check_supported(model, integ)
     if hook is None:
-        hook = MeshTrackHook(model) if model.on_fixed_mesh else BandedTrackHook(model)
+        hook = model.track_hook_type()(model)
     if pack is None:
         pack = backend.pack_size(model.n_w)
     pack = check_pack(pack)
@@ -661,13 +664,13 @@ TAICHI_BUFFERS = 2
 temporaries and the root of its fields), counted by :func:`storage_buffers`."""
 
 
-def storage_buffers(model: EnsembleModel, integrator: str | Integrator) -> int:
+def storage_buffers(model: TimeDomainModel, integrator: str | Integrator) -> int:
     """The storage buffers the kernel for ``model`` and ``integrator`` binds at most on
     Vulkan: one per ndarray (the state, work and record arrays, the model groups'
     per-realisation arrays and the two pools of :mod:`taichi_rail.kernels.pool`) and
     :data:`TAICHI_BUFFERS`."""
     integ = get_integrator(integrator)
-    track = MeshTrackHook.data_type if model.on_fixed_mesh else BandedTrackHook.data_type
+    track = model.track_hook_type().data_type
     groups = [VehicleData, WheelData, track, ExcitationData]
     if integ.implicit:
         groups.append(ImplicitData)
@@ -676,7 +679,7 @@ def storage_buffers(model: EnsembleModel, integrator: str | Integrator) -> int:
             + TAICHI_BUFFERS)
 
 
-def check_supported(model: EnsembleModel, integrator: str | Integrator) -> None:
+def check_supported(model: TimeDomainModel, integrator: str | Integrator) -> None:
     """Refuse, with :class:`~taichi_rail.backend.BackendError`, a kernel the device in force
     cannot bind: more storage buffers (:func:`storage_buffers`) than the Vulkan device
     allows a shader (``maxPerStageDescriptorStorageBuffers``; past it Taichi 1.7.4 does not

@@ -8,9 +8,16 @@ from typing import Any
 
 import numpy as np
 
-from ..co_moving_model import EnsembleModel
 from .band_solve import factor_solve_function
-from .contract import KernelData, TrackHook, f64, i32, kernel_field
+from .contract import (
+    ImplicitTrackFunctions,
+    KernelData,
+    TrackFunctions,
+    TrackHook,
+    f64,
+    i32,
+    kernel_field,
+)
 
 
 @dataclass
@@ -52,15 +59,18 @@ class BandedTrackHook(TrackHook):
     """
 
     unroll_contact = True  # the rail under a wheel is two loads
+    launch_origin = True  # nothing depends on t or X but the profile and the flats' phase
     data_type = BandedTrackData
 
-    def __init__(self, model: EnsembleModel) -> None:
+    # the model is an EnsembleModel (annotated Any: that module names this hook, and an
+    # import back would be an import cycle, tests/test_import_graph.py)
+    def __init__(self, model: Any) -> None:
         self.n_v, self.n_t, self.band = model.n_v, model.n_t, model.band
         self.n_ts = 1
         self.contact = tuple(tuple(int(i) for i in row) for row in model.contact_index)
         self.key = ("banded", self.n_v, self.n_t, self.band, self.contact)
 
-    def data(self, model: EnsembleModel, state: Any) -> BandedTrackData:
+    def data(self, model: Any, state: Any) -> BandedTrackData:
         if model.n_t == 0:
             z = np.zeros((1, 1))
             return BandedTrackData(K=z, C=z, weight=np.zeros((model.n_w, 2)),
@@ -70,7 +80,7 @@ class BandedTrackHook(TrackHook):
                                weight=f64(model.contact_weight), load=f64(model.contact_load),
                                gravity=f64(model.track_g), dofs=i32(model.contact_index))
 
-    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+    def functions(self, ti: Any, pk: Any) -> TrackFunctions:
         nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
         nw = len(contact)
         ld, put, add, row, splat = pk.ld, pk.put, pk.add, pk.row, pk.splat
@@ -111,9 +121,9 @@ class BandedTrackHook(TrackHook):
                   track: ti.template()):
             pass
 
-        return rail, accel, record, window, shift
+        return TrackFunctions(rail=rail, accel=accel, record=record, window=window, shift=shift)
 
-    def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+    def implicit_functions(self, ti: Any, pk: Any) -> ImplicitTrackFunctions:
         """The implicit step's track functions (:class:`TrackHook`): ``A_t`` is applied by
         its banded factor (``imp.track_factor``) after the explicit accelerations; the
         flexibility and the responses to the contact forces are constant
@@ -121,7 +131,7 @@ class BandedTrackHook(TrackHook):
         nv, nt, b, contact = self.n_v, self.n_t, self.band, self.contact
         nw = len(contact)
         ld, put, splat = pk.ld, pk.put, pk.splat
-        accel = self.built(ti, pk)[1]
+        accel = self.built(ti, pk).accel
         solve = factor_solve_function(ti, pk, nv, nt, b)
         L = pk.L
 
@@ -151,4 +161,4 @@ class BandedTrackHook(TrackHook):
                 f = imp.track_response[j, k]
             return f
 
-        return effective, respond, flex
+        return ImplicitTrackFunctions(effective=effective, respond=respond, flex=flex)

@@ -15,7 +15,7 @@ arguments (:class:`KernelScalars`).
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
 
 from dataclasses import dataclass, field, fields, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -208,6 +208,33 @@ class KernelScalars:
         return tuple(f.type(getattr(self, f.name)) for f in fields(self))
 
 
+class TrackFunctions(NamedTuple):
+    """A hook's five ``@ti.func`` (:meth:`TrackHook.functions`; their signatures there)."""
+
+    rail: Any
+    """``rail(u, r, j, xj, track)``: the rail displacement [m] under wheel ``j``."""
+    accel: Any
+    """``accel(u, ud, r, P, xs, track, out)``: the track DOFs' accelerations [m/s²]."""
+    record: Any
+    """``record(u, ud, r, xs, track, ts)``: this step's track probes into the maxima."""
+    window: Any
+    """``window(s, dt, c, track)``: the bays a moving window has advanced at step ``s``."""
+    shift: Any
+    """``shift(y, v, ap, r, track)``: one advance of the window's track state."""
+
+
+class ImplicitTrackFunctions(NamedTuple):
+    """A hook's three ``@ti.func`` of the implicit step (:meth:`TrackHook.implicit_functions`;
+    their signatures there)."""
+
+    effective: Any
+    """``effective(u, ud, r, xs, track, imp, out)``: ``A_eff^-1 accel(u, ud, P = 0)``."""
+    respond: Any
+    """``respond(r, w, at, xs, track, imp, out)``: ``A_eff^-1 M^-1 B P``."""
+    flex: Any
+    """``flex(j, k, xs, r, track, imp)``: the flexibility between wheels ``j`` and ``k``."""
+
+
 class TrackHook:
     """How a track model enters the ensemble kernel (the extension contract).
 
@@ -223,7 +250,8 @@ class TrackHook:
       kernel's ``model.track``; their meaning is the hook's business) and ``data(model,
       state) -> data_type``, their values for ``model`` and the realisations of ``state``
       (``pack`` fields in the public layout ``(R, ...)``);
-    * ``functions(ti, pk) -> (rail, accel, record, window, shift)``, five ``@ti.func``
+    * ``functions(ti, pk) -> TrackFunctions(rail, accel, record, window, shift)``, five
+      ``@ti.func``
       written on packs with the helpers ``pk`` of :func:`taichi_rail.packs.pack_functions`
       (``pk.ld(u, r, i)`` is the ``L``-vector of DOF ``i`` of pack ``r``), ``track`` being
       the track's argument pack: ``rail(u, r, j, xj, track)`` the rail displacements [m]
@@ -242,7 +270,8 @@ class TrackHook:
       of :mod:`taichi_rail.packs` (no ``-=`` or unary operations on vectors).
 
     An implicit integrator (:class:`~taichi_rail.integrators.Newmark`) also needs
-    ``implicit_functions(ti, pk) -> (effective, respond, flex)``, three ``@ti.func`` with
+    ``implicit_functions(ti, pk) -> ImplicitTrackFunctions(effective, respond, flex)``,
+    three ``@ti.func`` with
     ``imp`` the :class:`ImplicitData` pack: ``effective(u, ud, r, xs, track, imp, out)``
     writes the track DOFs' ``A_eff^-1 accel(u, ud, P = 0)`` into ``out``; ``respond(r, w,
     at, xs, track, imp, out)`` writes ``A_eff^-1 M^-1 B P`` (the track DOFs' accelerations
@@ -257,7 +286,13 @@ class TrackHook:
     the kernel solves the contact law through it, adds it to the implicit step's
     flexibility and to the recorded rail displacement (``g P``).
 
-    The kernel body (integrator stages, contact law, records) is written once and calls only
+    ``launch_origin``: whether an f32 kernel may give each launch an origin of its own
+    (a co-moving track: nothing in it depends on the time or the track coordinate;
+    :mod:`taichi_rail.kernels.origin`, docs/architecture.md, "Single precision").
+
+    The model names its hook
+    (:meth:`~taichi_rail.time_domain_model.TimeDomainModel.track_hook_type`). The kernel
+    body (integrator stages, contact law, records) is written once and calls only
     these. :class:`~taichi_rail.kernels.co_moving_hook.BandedTrackHook` serves the co-moving tracks,
     :class:`~taichi_rail.kernels.fixed_mesh_hook.MeshTrackHook` the tracks on a fixed mesh.
     """
@@ -269,19 +304,21 @@ class TrackHook:
     unroll_contact: bool = False
     """Whether the kernel may unroll its wheel loop for a vehicle of few wheels (worth it
     where ``rail`` is cheap; :data:`UNROLL_WHEELS`)."""
+    launch_origin: bool = False
+    """Whether an f32 kernel may rebase each launch (:mod:`taichi_rail.kernels.origin`)."""
     key: tuple
     data_type: type[KernelData] = KernelData
 
     def data(self, model: Any, state: Any) -> KernelData:  # pragma: no cover
         raise NotImplementedError
 
-    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:  # pragma: no cover
+    def functions(self, ti: Any, pk: Any) -> TrackFunctions:  # pragma: no cover
         raise NotImplementedError
 
-    def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:  # pragma: no cover
+    def implicit_functions(self, ti: Any, pk: Any) -> ImplicitTrackFunctions:  # pragma: no cover
         raise NotImplementedError
 
-    def built(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+    def built(self, ti: Any, pk: Any) -> TrackFunctions:
         """:meth:`functions` for the pack helpers ``pk``, built once: the kernel builder and
         the implicit functions share one set of ``@ti.func`` (each set is compiled on its
         own)."""

@@ -4,13 +4,21 @@ track on a bridge (:mod:`taichi_rail.fixed_mesh_model`)."""
 # No `from __future__ import annotations`: Taichi reads the annotations at run time.
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from ..band_storage import to_band
 from .band_solve import factor_solve_function
-from .contract import KernelData, TrackHook, f64, i32, kernel_field
+from .contract import (
+    ImplicitTrackFunctions,
+    KernelData,
+    TrackFunctions,
+    TrackHook,
+    f64,
+    i32,
+    kernel_field,
+)
 
 X_OFFSET, INV_LENGTH, WINDOW_BAY, K_PAD, C_PAD, K_BALLAST, C_BALLAST = range(7)
 """Entries of :attr:`MeshTrackData.constants`: where the wheels are on the mesh
@@ -71,6 +79,30 @@ class MeshTrackData(KernelData):
     probe_dofs: np.ndarray = kernel_field("i32", 2)
     probe_weights: np.ndarray = kernel_field("f64", 2)
     ballast: np.ndarray = kernel_field("pack", 2)
+
+
+class MeshPieces(NamedTuple):
+    """The ``@ti.func`` inside :meth:`MeshTrackHook.functions` that the interior flexibility
+    and the implicit functions reuse (one set per pack helpers ``pk``: the kernel compiles
+    each set on its own)."""
+
+    forces: Any
+    """``forces(u, ud, r, track, out)``: every force on the track DOFs but the contact
+    loads (own weight, K, C, supports) [N]."""
+    load: Any
+    """``load(out, r, x, Pj, track)``: adds a contact force's consistent nodal loads."""
+    solve: Any
+    """``solve(out, r, factor)``: the banded forward and back substitution in place."""
+    locate: Any
+    """``locate(x, track) -> (element, xi, on)``: where a wheel at ``x`` [m] is."""
+    weight: Any
+    """``weight(k, e, xi, on, track) -> (dof, N_k)``: element DOF ``k`` and its weight."""
+    lanes_locate: Any
+    """``lanes_locate(x, r, track)``: :attr:`locate` lane by lane (start offsets)."""
+    lanes_dofs: Any
+    """``lanes_dofs(k, ev, on, track) -> (dofs, mask)``: :attr:`weight`'s DOFs by lane."""
+    shape: Any
+    """``shape(k, xi, track)``: the shape function ``N_k(xi)``."""
 
 
 class MeshTrackHook(TrackHook):
@@ -161,7 +193,7 @@ class MeshTrackHook(TrackHook):
             element_dofs=i32(m.element_dofs), support_dofs=support_dofs,
             probe_dofs=probe_dofs, probe_weights=probe_weights, ballast=ballast)
 
-    def functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+    def functions(self, ti: Any, pk: Any) -> TrackFunctions:
         nv, nt, p, ne, ns = self.n_v, self.n_t, self.band, self.n_e, self.n_s
         nprobe, lift, nw, width = self.n_probe, self.lift_off, self.n_w, self.width
         windowed, wd_dofs = self.window_bay > 0, self.window_dofs
@@ -383,9 +415,10 @@ class MeshTrackHook(TrackHook):
                             put(track.ballast, r, b * seq + i,
                                 ld(track.ballast, r, b * seq + i + 1))
 
-        self.__dict__.setdefault("_pieces", {})[id(pk)] = (forces, load, solve, locate, weight,
-                                                           lanes_locate, lanes_dofs, shape)
-        return rail, accel, record, window, shift
+        self.__dict__.setdefault("_pieces", {})[id(pk)] = MeshPieces(
+            forces=forces, load=load, solve=solve, locate=locate, weight=weight,
+            lanes_locate=lanes_locate, lanes_dofs=lanes_dofs, shape=shape)
+        return TrackFunctions(rail=rail, accel=accel, record=record, window=window, shift=shift)
 
     def local_function(self, ti: Any, pk: Any) -> Any:
         """``local(r, xj, track)``: the interior flexibility ``g`` [m/N] (an ``L``-vector)
@@ -398,7 +431,8 @@ class MeshTrackHook(TrackHook):
         lanes_, nq = self.offsets, self.flexibility_terms
         splat = pk.splat
         self.built(ti, pk)
-        locate, lanes_locate = self._pieces[id(pk)][3], self._pieces[id(pk)][5]
+        pieces = self._pieces[id(pk)]
+        locate, lanes_locate = pieces.locate, pieces.lanes_locate
 
         @ti.func
         def poly(xi, track: ti.template()):
@@ -421,7 +455,7 @@ class MeshTrackHook(TrackHook):
         cache[id(pk)] = local
         return local
 
-    def implicit_functions(self, ti: Any, pk: Any) -> tuple[Any, ...]:
+    def implicit_functions(self, ti: Any, pk: Any) -> ImplicitTrackFunctions:
         """The implicit step's track functions (:class:`TrackHook`): the forces solved by the
         Cholesky factor of ``S_t`` (``imp.track_factor``) instead of the mass's, and the
         flexibility between two contact points and the response to the contact forces from
@@ -430,8 +464,10 @@ class MeshTrackHook(TrackHook):
         lanes_, L = self.offsets, pk.L
         put, ld, splat = pk.put, pk.ld, pk.splat
         self.built(ti, pk)  # the pieces below are those of the kernel's own functions
-        forces, load, solve, locate, weight, lanes_locate, lanes_dofs, shape = \
-            self._pieces[id(pk)]
+        pieces = self._pieces[id(pk)]
+        forces, solve, shape = pieces.forces, pieces.solve, pieces.shape
+        locate, weight = pieces.locate, pieces.weight
+        lanes_locate, lanes_dofs = pieces.lanes_locate, pieces.lanes_dofs
 
         @ti.func
         def effective(u: ti.template(), ud: ti.template(), r, xs, track: ti.template(),
@@ -502,4 +538,4 @@ class MeshTrackHook(TrackHook):
             def flex(j, k, xs, r, track: ti.template(), imp: ti.template()):
                 return flex_at(xs[j], xs[k], track, imp)
 
-        return effective, respond, flex
+        return ImplicitTrackFunctions(effective=effective, respond=respond, flex=flex)

@@ -8,11 +8,12 @@ from typing import Any
 
 import numpy as np
 
-from ..co_moving_model import EnsembleModel, EnsembleState, ProfileGrid
+from ..co_moving_model import EnsembleState, ProfileGrid
 from ..implicit import operators
 from ..integrators import Integrator, get_integrator
 from ..packs import aligned_zeros, check_pack, from_packs, line_columns, padded
 from ..records import Records
+from ..time_domain_model import TimeDomainModel
 from .builder import EnsembleKernel, check_supported, kernel_for
 from .contract import (
     ExcitationData,
@@ -28,7 +29,7 @@ from .contract import (
 )
 
 
-def advance(model: EnsembleModel, integrator: str | Integrator, state: EnsembleState,
+def advance(model: TimeDomainModel, integrator: str | Integrator, state: EnsembleState,
             records: Records, profiles: ProfileGrid, *, steps: int, dt: float,
             hook: TrackHook | None = None, pack: int | None = None) -> None:
     """Advance ``state`` by ``steps`` steps of ``dt`` [s] in place with the Taichi kernel.

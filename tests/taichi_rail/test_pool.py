@@ -111,11 +111,10 @@ def test_a_pooled_array_needs_one_index_per_axis():
         a[1]
 
 
-@pytest.mark.parametrize("on_fixed_mesh", [False, True])
+@pytest.mark.parametrize("hook", [kernels.BandedTrackHook, kernels.MeshTrackHook])
 @pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
-def test_every_kernel_fits_the_storage_buffers_of_small_vulkan_devices(on_fixed_mesh,
-                                                                       integrator):
-    model = SimpleNamespace(on_fixed_mesh=on_fixed_mesh)
+def test_every_kernel_fits_the_storage_buffers_of_small_vulkan_devices(hook, integrator):
+    model = SimpleNamespace(track_hook_type=lambda: hook)
     assert kernels.storage_buffers(model, integrator) <= 31
 
 
@@ -123,7 +122,7 @@ def test_a_device_that_binds_too_few_buffers_is_refused(monkeypatch):
     small = backend.BackendSettings(arch="vulkan", threads=None, resolved="vulkan",
                                     device="a small device", storage_buffers=12)
     monkeypatch.setattr(backend, "ensure", lambda: small)
-    model = SimpleNamespace(on_fixed_mesh=True)
+    model = SimpleNamespace(track_hook_type=lambda: kernels.MeshTrackHook)
     with pytest.raises(backend.BackendError, match="binds 1[0-9] storage buffers.*allows 12"):
         kernels.check_supported(model, "newmark")
     roomy = backend.BackendSettings(arch="vulkan", threads=None, resolved="vulkan",
