@@ -5,9 +5,10 @@ wheels move over a fixed finite-element mesh, so the rail displacement under whe
 the consistent nodal load of its contact force come from the shape functions of the element
 the wheel is on at that instant (docs/model.md §5.4). A track describes itself to the engine by a
 :class:`FixedMesh`; :func:`build_mesh_model` couples it with the vehicle into a
-:class:`MeshEnsembleModel`, which has the same interface as
-:class:`~taichi_rail.co_moving_model.EnsembleModel` with the time ``t`` added where the wheel
-positions matter (the numpy reference integrates it; the Taichi kernel uses
+:class:`MeshEnsembleModel`, which implements the same protocol as
+:class:`~taichi_rail.co_moving_model.EnsembleModel`
+(:class:`~taichi_rail.time_domain_model.TimeDomainModel`), the time ``t`` mattering where
+the wheel positions do (the numpy reference integrates it; the Taichi kernel uses
 :class:`~taichi_rail.kernels.MeshTrackHook`).
 
 Equations (track part, ``n_t`` DOFs, downward positive, from the unstressed state):
