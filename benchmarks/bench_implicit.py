@@ -57,7 +57,7 @@ def _case(problem: str, integrator: str, realisations: int):
     ens = dataclasses.replace(case.ensemble, size=size, chunk=size)
     case = dataclasses.replace(case, run=run, ensemble=ens)
     if problem == "fe-discrete":  # the random profile alone (the campaign's dipped joint
-        from ensembles.case_plan import Defects  # lies beyond the shortened run)
+        from ensembles.case import Defects  # lies beyond the shortened run)
 
         case = dataclasses.replace(case, defects=Defects())
     return case

@@ -144,7 +144,7 @@ def with_integrator(case, name: str):
         raw = copy.deepcopy(case.raw)
         raw.setdefault("run", {})["integrator"] = name
         try:
-            return spec._case(case.index, raw, dict(case.sweep))
+            return spec.parse_case(case.index, raw, dict(case.sweep))
         except spec.CampaignError:
             if name not in integrator_names():
                 raise

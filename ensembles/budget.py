@@ -13,10 +13,15 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from taichi_rail.errors import ModelError
 
 from .sampling import sampler_for_case
+
+if TYPE_CHECKING:
+    from .case import Case
+    from .case_plan import CasePlan
 
 STEP_BUDGET = 1.0e12
 """Largest number of realisation-steps a campaign may ask for (50 times the thesis's own
@@ -40,7 +45,7 @@ class Estimate:
     chunk_bytes: float
 
 
-def estimate(case, plan, size: int) -> Estimate:
+def estimate(case: Case, plan: CasePlan, size: int) -> Estimate:
     """The :class:`Estimate` of ``case`` with its plan and ``size`` realisations."""
     model = plan.model
     chunk = min(size, case.ensemble.chunk)

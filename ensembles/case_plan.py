@@ -74,8 +74,6 @@ from taichi_rail.co_moving_model import ProfileGrid, build_model, catmull_rom
 from taichi_rail.defects import (
     FLAT_COLUMNS,
     DippedJoint,
-    HungSleepers,
-    WheelFlat,
     flat_row,
     grid_phase,
     sample_phase,
@@ -89,10 +87,10 @@ from taichi_rail.integrators import (
 )
 from taichi_rail.precision import f32_steps_refusal
 from taichi_rail.records import RECORD_FOREVER
-from taichi_rail.system import LinearSystem, assemble
-from taichi_rail.tracks import TRACK_MODELS, check_defects
-from taichi_rail.vehicles import MovingForces
+from taichi_rail.system import LinearSystem, assemble, wheel_positions
+from taichi_rail.tracks import TRACK_MODELS
 
+from .case import Case, Defects, JointSpec
 from .step_rule import DT_MAX, StepChoice, accuracy_dt, defect_dt
 
 DEFECT_STREAM = 7919
@@ -106,50 +104,12 @@ a stream of its own, so switching random supports on never changes a profile or 
 JOINT_GRID = 0.02
 """Largest profile grid step [m] when a dipped joint is added (15 points per 0.3 m ramp)."""
 
-PHASE_MODES = ("uniform", "grid")
-
 CRITICAL_FRACTION = 0.9
 """A case at or above this fraction of its track's critical speed is warned about."""
 
 HERTZ_FACTOR_CAP = 100.0 ** (1.0 / 3.0)
 """Largest Hertz stiffening factor :func:`hertz_limit` looks at: ``k_H ∝ P^(1/3)``, so this is
 a contact force of 100 P_s, where the runner's runaway test flags a realisation anyway."""
-
-
-@dataclass(frozen=True)
-class FlatSpec:
-    """A ``wheel-flat`` table: the :class:`~taichi_rail.defects.WheelFlat` shape and its
-    ``phase`` (a number [m] in the bay, ``"uniform"`` or ``"grid"``)."""
-
-    flat: WheelFlat
-    phase: float | str = "uniform"
-
-
-@dataclass(frozen=True)
-class JointSpec:
-    """A ``dipped-joint`` table: apex ``position`` [m] or ``"uniform"``/``"grid"``."""
-
-    position: float | str
-    slope: float = 0.01
-    half_length: float = 0.3
-
-
-@dataclass(frozen=True)
-class Defects:
-    """The defects of a case (any number of each kind)."""
-
-    flats: tuple[FlatSpec, ...] = ()
-    joints: tuple[JointSpec, ...] = ()
-    hung: tuple[HungSleepers, ...] = ()
-
-    def __bool__(self) -> bool:
-        return bool(self.flats or self.joints or self.hung)
-
-    @property
-    def kinds(self) -> tuple[str, ...]:
-        """The ``defect.kind`` names present, in table order of kind."""
-        return (("wheel-flat",) * bool(self.flats) + ("dipped-joint",) * bool(self.joints)
-                + ("hung-sleeper",) * bool(self.hung))
 
 
 @dataclass(frozen=True)
@@ -237,7 +197,7 @@ def hertz_limit(plan_model: Any, lin: LinearSystem | None, integrator, dt: float
     return lo
 
 
-def plan_case(case) -> CasePlan:
+def plan_case(case: Case) -> CasePlan:
     """The :class:`CasePlan` of a campaign case (see the module docstring).
 
     Raises
@@ -246,14 +206,13 @@ def plan_case(case) -> CasePlan:
         For a track that cannot be integrated, a ``run.dt`` above the stability bound,
         ``run.warmup``/``run.distance`` that put a wheel off an ``fe-discrete`` rail, a
         defect kind the track does not run or a combination no model runs
-        (:func:`check_defect_combinations`).
+        (:meth:`ensembles.case.Defects.check`).
     """
     system, run = case.system, case.run
-    defects: Defects = getattr(case, "defects", Defects())
+    defects = case.defects
     track = system.track
     c = system.speed
-    check_defects(track, defects.kinds)
-    check_defect_combinations(system.train, track, defects)
+    defects.check(system.train, track)
     c_cr = track.critical_speed()
     if c_cr is not None and c >= CRITICAL_FRACTION * c_cr:
         warnings.warn(f"case {case.index}: run.speed = {c:g} m/s is {c / c_cr:.0%} of the "
@@ -277,7 +236,7 @@ def plan_case(case) -> CasePlan:
                         hertz_limit=hertz_limit(model, lin, run.integrator, dt),
                         outputs=track.OUTPUTS, step_choice=choice,
                         joint_stretch=sites.joint_stretch)
-    wx = _wheel_x(system)
+    wx = wheel_positions(system)
     x_lead0 = track.start_position(wx, run.warmup, run.distance, bool(defects.hung))
     model = fixed_mesh_model.build_mesh_model(system, x_lead0=x_lead0)
     layout = support_layout(track, model.mesh, run.distance, defects)
@@ -302,7 +261,7 @@ def plan_case(case) -> CasePlan:
                     sites.joint_stretch)
 
 
-def recording_window(case, dt: float, steps: int, record_from: int, record_to: int
+def recording_window(case: Case, dt: float, steps: int, record_from: int, record_to: int
                      ) -> tuple[int, int]:
     """The planned recording window ``(record_from, record_to)`` (step indices; the kernels
     record the end state of step ``s`` when ``record_from <= s + 1 < record_to``) with
@@ -331,36 +290,10 @@ def recording_window(case, dt: float, steps: int, record_from: int, record_to: i
     return int(record_from), record_to
 
 
-def check_defect_combinations(train, track, defects: Defects) -> None:
-    """Refuse the defect combinations no model runs, when the campaign loads (``predict``
-    too) and again when a case is planned:
-
-    * wheel flats and dipped joints under moving forces: they enter the contact law, which
-      moving forces do not have (they would be ignored);
-    * ``track.start_offset = "uniform"`` with a wheel flat: the flat's ``defect.phase``
-      already places its impact in the bay.
-
-    Raises
-    ------
-    ModelError
-        Naming ``defect.kind`` or ``track.start_offset``.
-    """
-    if isinstance(train, MovingForces) and (defects.flats or defects.joints):
-        kind = "wheel-flat" if defects.flats else "dipped-joint"
-        raise ModelError("defect.kind", kind, "a vehicle with wheels on a contact law: "
-                         "moving forces (vehicle.preset = 'moving-force') do not feel "
-                         "flats or joints")
-    var = getattr(track, "support_variability", None)
-    if var is not None and var.random_offset and defects.flats:
-        raise ModelError("track.start_offset", "uniform",
-                         "a fixed offset with a wheel flat (its defect.phase = 'uniform' "
-                         "already places the impact anywhere in the bay)")
-
-
-def _check_precision(case, steps: int) -> None:
+def _check_precision(case: Case, steps: int) -> None:
     """``run.precision = "f32"`` only over the steps measured within 1e-3 of f64
     (:func:`taichi_rail.precision.f32_steps_refusal`; ModelError otherwise)."""
-    if getattr(case.run, "precision", "f64") != "f32":
+    if case.run.precision != "f32":
         return
     reason = f32_steps_refusal(steps)
     if reason is not None:
@@ -369,12 +302,11 @@ def _check_precision(case, steps: int) -> None:
                          "\"Single precision\")")
 
 
-def _check_measured(case, wheel_x: np.ndarray, travel: float) -> None:
+def _check_measured(case: Case, wheel_x: np.ndarray, travel: float) -> None:
     """A measured profile (``case.measured``) must cover the exact travel [m] of the run and
-    the wheels (:meth:`ensembles.sampling.MeasuredSpec.check`; ModelError otherwise)."""
-    measured = getattr(case, "measured", None)
-    if measured is not None:
-        measured.check(float(-np.min(wheel_x)), travel)
+    the wheels (:meth:`ensembles.case.MeasuredSpec.check`; ModelError otherwise)."""
+    if case.measured is not None:
+        case.measured.check(float(-np.min(wheel_x)), travel)
 
 
 def support_layout(track, mesh, distance: float, defects: Defects
@@ -388,9 +320,9 @@ def support_layout(track, mesh, distance: float, defects: Defects
     ``n_s + floor(distance / bay) + 2`` sleepers the window meets, in track order.
 
     (``start_offset = "uniform"`` with a wheel flat is refused by
-    :func:`check_defect_combinations`.)
+    :meth:`ensembles.case.Defects.check`.)
     """
-    var = getattr(track, "support_variability", None)
+    var = track.support_variability
     if var is None:
         return None
     windowed = mesh.window_bay > 0
@@ -402,18 +334,11 @@ def support_layout(track, mesh, distance: float, defects: Defects
                                     offsets=var.random_offset)
 
 
-def _wheel_x(system) -> np.ndarray:
-    from taichi_rail.system import assemble_vehicle_part
-
-    vm, _, _, prescribed = assemble_vehicle_part(system)
-    return np.asarray(system.train.wheel_x if prescribed else vm.wheel_x, dtype=float)
-
-
 COARSE_FACTOR = 2.0
 """A user's implicit step above this multiple of the accuracy rule's is warned about."""
 
 
-def _time_step(case, model, lin: LinearSystem | None) -> tuple[float, StepChoice | None]:
+def _time_step(case: Case, model, lin: LinearSystem | None) -> tuple[float, StepChoice | None]:
     """The case's ``dt`` [s]: explicit integrators :data:`DEFAULT_SAFETY` of the stability
     bound (``"auto"``) or the user's, checked against it; implicit ones the accuracy rule
     (``"auto"``) or the user's, warned about when much coarser."""
@@ -467,7 +392,7 @@ def _joint_position(plan: CasePlan, track, spec: JointSpec, r: int, size: int,
     return lo + (hi - lo) * r / size
 
 
-def realisation_inputs(plan: CasePlan, case, seed: int, realisations: range,
+def realisation_inputs(plan: CasePlan, case: Case, seed: int, realisations: range,
                        profiles: ProfileGrid, size: int
                        ) -> tuple[ProfileGrid, np.ndarray | None]:
     """The chunk's profile grid with the defects added (wheel flats, dipped joints) and its

@@ -38,6 +38,7 @@ from taichi_rail.co_moving_model import EnsembleState
 from taichi_rail.integrators import get_integrator
 from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
 
+from .case import Case
 from .case_plan import CasePlan, plan_case, realisation_inputs, track_outputs
 from .prediction import predict_case
 from .progress import Progress
@@ -117,7 +118,7 @@ class CaseResult:
     smooth_rms: list[float] | None = None
 
 
-def time_step(case) -> float:
+def time_step(case: Case) -> float:
     """The case's time step [s]: ``stable_dt`` for ``"auto"``, else the checked user value
     (:func:`ensembles.case_plan.plan_case`)."""
     return plan_case(case).dt
@@ -142,7 +143,7 @@ def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray,
     return bad | np.any(runaway, axis=1)
 
 
-def run_case(case, seed: int, *, size: int | None = None, progress: Progress | None = None,
+def run_case(case: Case, seed: int, *, size: int | None = None, progress: Progress | None = None,
              advance: Callable = kernels.advance, realisations: range | None = None,
              plan: CasePlan | None = None) -> CaseResult:
     """Run the realisations of ``case`` in chunks of ``case.ensemble.chunk`` (module doc).
@@ -173,7 +174,7 @@ def run_case(case, seed: int, *, size: int | None = None, progress: Progress | N
     histories = min(case.record.histories, size)
     sampler = sampler_for_case(case, model.wheel_x, steps * c * dt)
     window = (min(case.run.distance, plan.record_to * c * dt) - case.run.warmup)
-    if (case.psd is not None and getattr(case, "measured", None) is None
+    if (case.psd is not None and case.measured is None
             and window < 2.0 * math.pi / case.psd.band[0]):
         warnings.warn(f"case {case.index}: the recording window {window:g} m is shorter than "
                       f"the longest wavelength {2.0 * math.pi / case.psd.band[0]:.0f} m of "

@@ -41,13 +41,16 @@ import threading
 import uuid
 from collections import OrderedDict
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from taichi_rail.backend import BackendError
 from taichi_rail.errors import ModelError
 
 from .case_plan import CasePlan, plan_case
 from .chunks import CaseResult, run_case
+
+if TYPE_CHECKING:
+    from .case import Case
 
 _LOCK = threading.Lock()
 _PLANS: OrderedDict[tuple[str, int], CasePlan] = OrderedDict()
@@ -71,7 +74,7 @@ def _campaign(text: str, base: str | None = None):
     return campaign_from_text(text, base)
 
 
-def _plan(text: str, case_pos: int, case) -> CasePlan:
+def _plan(text: str, case_pos: int, case: Case) -> CasePlan:
     """The plan of ``case``, at position ``case_pos`` of the campaign ``text``, planned once
     per worker process (the last :data:`PLAN_CACHE_SIZE` kept)."""
     from .store import sha256

@@ -10,7 +10,8 @@ from analysis.figures import plot_frf, plot_psd, plot_sweep
 from analysis.frequency import Prediction, has_prediction, predict
 from taichi_rail.vehicles import MovingForces
 
-from .spec import Campaign, Case
+from .case import Case
+from .spec import Campaign
 
 
 def predict_case(case: Case) -> Prediction | None:
@@ -28,7 +29,7 @@ def predict_case(case: Case) -> Prediction | None:
 
 
 def _random_supports(case: Case) -> bool:
-    variability = getattr(case.system.track, "support_variability", None)
+    variability = case.system.track.support_variability
     return variability is not None and variability.random_supports
 
 

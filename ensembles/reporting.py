@@ -40,13 +40,16 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import runner, store
 from .case_stats import compared, z_score
 from .sweep_figures import axis_label, sigma_figures, slug, study_keys
+
+if TYPE_CHECKING:
+    from .case import Case
 
 
 def _fmt(x: Any, digits: int = 1) -> str:
@@ -178,7 +181,7 @@ def _sweep_figures(campaign, cases: list[dict], out: Path, figures) -> list[tupl
     return made
 
 
-def _case_section(spec_case, case: dict, rd: dict, out: Path, figures) -> list[str]:
+def _case_section(spec_case: Case, case: dict, rd: dict, out: Path, figures) -> list[str]:
     idx = case["index"]
     sweep = ", ".join(f"{k} = {v}" for k, v in case["sweep"].items()) or "no sweep"
     L = spec_case.run.distance - spec_case.run.warmup
@@ -282,7 +285,7 @@ def _case_section(spec_case, case: dict, rd: dict, out: Path, figures) -> list[s
     return lines
 
 
-def _exceedance(spec_case, case: dict, rd: dict, L: float) -> list[str]:
+def _exceedance(spec_case: Case, case: dict, rd: dict, L: float) -> list[str]:
     level = spec_case.exceedance[0] if spec_case.exceedance is not None else 0.0
     ok = ~rd["unstable"]
     rows = []
@@ -306,11 +309,11 @@ def _exceedance(spec_case, case: dict, rd: dict, L: float) -> list[str]:
     return head + _table(cols, rows) + [""]
 
 
-def _support_forces(spec_case, case: dict) -> list[str]:
+def _support_forces(spec_case: Case, case: dict) -> list[str]:
     """A line on the pad, ballast and contact force maxima across realisations (mean and
     its 95 % interval, ``mean_ci95``) for a case with random supports (``fe-discrete``
     ``pad_cov``, ``ballast_cov``, ``hung_probability``); nothing otherwise."""
-    var = getattr(spec_case.system.track, "support_variability", None)
+    var = spec_case.system.track.support_variability
     if var is None or not var.random_supports:
         return []
     parts = []
@@ -370,7 +373,7 @@ def _stable_outputs(rd: dict) -> dict[str, np.ndarray]:
     return out
 
 
-def _irregularity_label(spec_case) -> str:
+def _irregularity_label(spec_case: Case) -> str:
     psd = spec_case.psd
     if psd is None:
         return "smooth"
@@ -440,7 +443,7 @@ def _output_sweep_figures(campaign, reads: list[dict], out: Path,
     return made
 
 
-def _configuration(spec_case) -> tuple[str, ...]:
+def _configuration(spec_case: Case) -> tuple[str, ...]:
     """What the irregularity increment compares at: everything but the profile."""
     s = spec_case.system
     return (repr(s.track), repr(s.train), repr(s.contact), repr(float(s.speed)))
@@ -567,7 +570,7 @@ def _defect_section(campaign, reads: list[dict], out: Path, figures) -> list[str
     bay = None
     joint_rows = []
     for spec_case, rd in zip(campaign.cases, reads, strict=True):
-        d = getattr(spec_case, "defects", None)
+        d = spec_case.defects
         if not d:
             continue
         track = spec_case.system.track

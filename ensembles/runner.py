@@ -32,6 +32,7 @@ from taichi_rail import backend
 
 from . import cluster
 from .budget import check_budget
+from .case import Case
 from .case_plan import TRACK_OUTPUTS, CasePlan, plan_case
 from .case_stats import case_json, format_result, result_from_store
 from .chunks import CaseResult, run_case, time_step
@@ -43,7 +44,7 @@ __all__ = ["CaseResult", "Progress", "case_json", "case_layout", "format_result"
            "result_from_store", "run_campaign", "run_case", "time_step"]
 
 
-def case_layout(case, size: int | None = None, *, predict: bool = True,
+def case_layout(case: Case, size: int | None = None, *, predict: bool = True,
                 plan: CasePlan | None = None, seed: int = 0):
     """The :class:`ensembles.store.CaseLayout` of ``case`` (``size`` overrides
     ``ensemble.size``; ``predict``: run the frequency-domain prediction for the store, and

@@ -23,7 +23,8 @@ import numpy as np
 
 from taichi_rail.co_moving_model import ProfileGrid
 from taichi_rail.excitation import TrackPSD, TrigSeries
-from taichi_rail.measured import MeasuredProfile
+
+from .case import Case, MeasuredSpec
 
 POINTS_PER_WAVELENGTH = 32
 """Profile grid points per shortest wavelength ``2π/Omega_u`` of the PSD band. Catmull-Rom's
@@ -128,36 +129,6 @@ def measured_step(median_spacing: float) -> float:
 
 
 @dataclass(frozen=True)
-class MeasuredSpec:
-    """A case's measured profile: the file as read, ``offset`` (``"uniform"`` or a number
-    [m]: where the **rear** wheel starts, from the file's first sample) and the file's
-    estimated PSD (``psd``, :class:`analysis.profile_psd.EstimatedPSD`) that the frequency
-    domain uses."""
-
-    profile: MeasuredProfile
-    offset: float | str
-    psd: object
-
-    def needed(self, span: float, travel: float) -> float:
-        """Length [m] of file the run needs from the file's start: the wheels cover
-        ``[offset, offset + span + travel]`` (a ``"uniform"`` offset from 0)."""
-        start = 0.0 if self.offset == "uniform" else float(self.offset)
-        return start + span + travel
-
-    def check(self, span: float, travel: float) -> float:
-        """Raise :class:`~taichi_rail.errors.ModelError` on ``irregularity.file`` unless the
-        file covers the run; return the largest start offset [m] (``"uniform"`` draws in
-        ``[0, that]``)."""
-        need = self.needed(span, travel)
-        what = (f"run.distance travelled {travel:.6g} m + {span:.6g} m between the first "
-                f"and the last wheel")
-        if self.offset != "uniform":
-            what += f" + offset {float(self.offset):g} m"
-        self.profile.check_covers(need, what)
-        return self.profile.length - span - travel
-
-
-@dataclass(frozen=True)
 class MeasuredSampler:
     """Profile grids of a measured file for a case (same interface as
     :class:`ProfileSampler`: ``dx``, ``x0``, ``n_points``, :meth:`sample`).
@@ -204,12 +175,11 @@ class MeasuredSampler:
         return ProfileGrid(np.ascontiguousarray(values), self.dx, self.x0)
 
 
-def sampler_for_case(case, wheel_x: np.ndarray, travel: float
+def sampler_for_case(case: Case, wheel_x: np.ndarray, travel: float
                      ) -> ProfileSampler | MeasuredSampler:
     """The profile sampler of a campaign case: its measured file (``case.measured``) or its
     PSD's random series."""
-    measured = getattr(case, "measured", None)
-    if measured is not None:
-        return MeasuredSampler.for_case(measured, wheel_x, travel)
+    if case.measured is not None:
+        return MeasuredSampler.for_case(case.measured, wheel_x, travel)
     return ProfileSampler.for_case(case.psd, case.irregularity.terms, wheel_x, travel,
                                    case.irregularity.generator)

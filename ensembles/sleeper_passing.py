@@ -26,16 +26,22 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .case import Case
+    from .case_plan import CasePlan
 
 
-def wants_smooth_twin(case, predicted: list[dict] | None) -> bool:
+def wants_smooth_twin(case: Case, predicted: list[dict] | None) -> bool:
     """Whether a case's run should integrate its smooth twin: its prediction has a
     sleeper-passing part (there is none with defects or random supports,
     :func:`ensembles.prediction.predict_case`)."""
     return bool(predicted) and any("sleeper_passing_rms" in w for w in predicted)
 
 
-def smooth_twin_rms(case, plan, seed: int, run_case: Callable) -> list[float] | None:
+def smooth_twin_rms(case: Case, plan: CasePlan, seed: int, run_case: Callable
+                    ) -> list[float] | None:
     """RMS of ``P - P_s`` [N] per wheel over the recording window of the smooth twin of
     ``case`` (one realisation, no profile, the rough plan's ``dt``), run by ``run_case``
     (:func:`ensembles.chunks.run_case`), or ``None`` if its plan differs from ``plan`` in

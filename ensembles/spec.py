@@ -5,7 +5,8 @@ wrong types and out-of-range values raise :class:`CampaignError` naming the key,
 and what is allowed). ``[sweep]`` is a cartesian product over dotted keys; it may also be
 given as an array of tables ``[[sweep]]``, whose products are concatenated (one-at-a-time
 parameter studies such as thesis Table 3.3 in one file). Each case is a fully validated
-:class:`Case` holding the :class:`~taichi_rail.System` that both domains use.
+:class:`~ensembles.case.Case` holding the :class:`~taichi_rail.System` that both domains
+use; this module only parses (one function per campaign section).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import itertools
 import math
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -28,8 +29,8 @@ from taichi_rail.errors import ModelError
 from taichi_rail.excitation import CLASSED_PSDS, PSD_NAMES, TrackPSD, make_psd
 from taichi_rail.integrators import INTEGRATORS as INTEGRATOR_CLASSES
 from taichi_rail.precision import PRECISIONS, check_precision, f32_refusal
-from taichi_rail.system import System
-from taichi_rail.tracks import TRACK_MODELS, check_defects, make_track, track_class
+from taichi_rail.system import System, wheel_positions
+from taichi_rail.tracks import TRACK_MODELS, TrackModel, make_track, track_class
 from taichi_rail.vehicles import (
     MOVING_FORCE_LISTS,
     MOVING_FORCE_PARAMETERS,
@@ -40,8 +41,18 @@ from taichi_rail.vehicles import (
     vehicle_preset,
 )
 
-from .case_plan import PHASE_MODES, Defects, FlatSpec, JointSpec, check_defect_combinations
-from .sampling import MeasuredSpec
+from .case import (
+    PHASE_MODES,
+    Case,
+    Defects,
+    EnsembleSettings,
+    FlatSpec,
+    Irregularity,
+    JointSpec,
+    MeasuredSpec,
+    RecordSettings,
+    RunSettings,
+)
 
 try:  # Python >= 3.11
     import tomllib
@@ -77,72 +88,6 @@ DEFECT_KEYS = {"wheel-flat": {"kind": str, "wheel": int, "length": NUMBER, "dept
                                 "half_length": NUMBER},
                "hung-sleeper": {"kind": str, "sleepers": list, "count": int, "position": str}}
 GENERATORS = ("trig", "fft")
-
-
-@dataclass(frozen=True)
-class Irregularity:
-    """Profile generation settings: ``generator`` ('trig' | 'fft'), ``terms`` (cosines N)."""
-
-    generator: str = "fft"
-    terms: int = 2000
-
-
-@dataclass(frozen=True)
-class RunSettings:
-    """Time-domain settings: ``distance`` travelled [m], ``warmup`` [m] discarded before
-    statistics, ``integrator`` ('rk4' | 'zhai' | 'newmark': the campaign's 'auto' resolved
-    to the track's :attr:`~taichi_rail.tracks.base.TrackModel.DEFAULT_INTEGRATOR`), ``dt``
-    [s] or 'auto' (the speed is the system's, ``Case.system.speed``), ``precision`` the
-    kernels' float precision ('f64' | 'f32', :mod:`taichi_rail.precision`)."""
-
-    distance: float
-    warmup: float
-    integrator: str = "rk4"
-    dt: float | str = "auto"
-    precision: str = "f64"
-
-
-@dataclass(frozen=True)
-class EnsembleSettings:
-    """``size`` realisations per case, ``chunk`` realisations per kernel launch."""
-
-    size: int = 100
-    chunk: int = 256
-
-
-@dataclass(frozen=True)
-class RecordSettings:
-    """``histories`` realisations whose time histories are kept, every ``every``-th step."""
-
-    histories: int = 0
-    every: int = 10
-
-
-@dataclass(frozen=True)
-class Case:
-    """One case of a campaign: a system plus its excitation and run settings.
-
-    Attributes
-    ----------
-    index: case number. sweep: the swept values of this case by dotted key.
-    system: vehicle(s), track, contact and speed. psd: irregularity PSD or ``None`` (smooth).
-    exceedance: ``(above_static [N], distance [m])`` or ``None``.
-    """
-
-    index: int
-    sweep: dict[str, Any]
-    system: System
-    psd: TrackPSD | None
-    irregularity: Irregularity
-    run: RunSettings
-    ensemble: EnsembleSettings
-    exceedance: tuple[float, float] | None
-    record: RecordSettings
-    raw: dict[str, Any] = field(repr=False, compare=False, default_factory=dict)
-    defects: Defects = field(default_factory=Defects)
-    measured: MeasuredSpec | None = field(default=None, compare=False)
-    """The measured profile (``irregularity.file``) or ``None``; then ``psd`` is its
-    estimate (:class:`analysis.profile_psd.EstimatedPSD`)."""
 
 
 @dataclass(frozen=True)
@@ -472,42 +417,77 @@ def _positive(key: str, value: Any, unit: str, allow_zero: bool = False) -> floa
     return float(value)
 
 
-def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None) -> Case:
+def parse_case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None) -> Case:
+    """The :class:`~ensembles.case.Case` number ``index`` of one campaign table ``raw``
+    (its ``sweep`` applied; ``base``: the folder of a relative ``irregularity.file``), each
+    section parsed in turn, so the first problem of the file is the one reported.
+
+    Raises
+    ------
+    CampaignError
+        For the first problem found (key, value, what is allowed).
+    """
+    _check_sections(raw)
+    defects = _defects(raw.get("defect", []))
+    train = _train(raw)
+    track = _track(raw)
+    try:  # here too for predict, which plans nothing
+        defects.check(train, track)
+    except ModelError as exc:
+        if isinstance(exc, CampaignError):
+            raise
+        raise CampaignError(exc.key, exc.value, exc.allowed) from None
+    contact = _contact(raw, train)
+    psd, irregularity, measured_irr = _irregularity(raw)
+    speed, run = _run(raw)
+    ensemble = _ensemble(raw)
+    exceedance = _exceedance(raw)
+    record = _record(raw)
+    try:
+        system = System(train, track, contact, speed)
+    except ModelError as exc:
+        raise CampaignError(exc.key, exc.value, exc.allowed) from None
+    run = _resolved(run, track)
+    measured = None
+    if measured_irr is not None:
+        measured = _measured(measured_irr, Path.cwd() if base is None else base, system,
+                             run.distance)
+        psd = measured.psd
+    return Case(index=index, sweep=sweep, system=system, psd=psd, irregularity=irregularity,
+                run=run, ensemble=ensemble, exceedance=exceedance, record=record, raw=raw,
+                defects=defects, measured=measured)
+
+
+def _check_sections(raw: dict) -> None:
+    """Every top-level section is known, and the keys of the fixed-schema ones
+    (:data:`SECTIONS`) have their types."""
     for section in raw:
         if section not in TOP_LEVEL:
             raise CampaignError(section, raw[section], f"one of the sections {sorted(TOP_LEVEL)}")
     for section, schema in SECTIONS.items():
         if section in raw:
             _check_section(section, raw[section], schema)
-    defects = _defects(raw.get("defect", []))
-    train = _train(raw)
-    track = _track(raw)
-    check_defects(track, defects.kinds)  # also for predict, which plans nothing
-    try:
-        check_defect_combinations(train, track, defects)
-    except ModelError as exc:
-        raise CampaignError(exc.key, exc.value, exc.allowed) from None
-    if defects.flats:
-        for f in defects.flats:
-            period, meaning = track.flat_phase_range(f.flat)
-            if isinstance(f.phase, float) and not 0.0 <= f.phase < period:
-                raise CampaignError("defect.phase", f.phase,
-                                    f"'uniform', 'grid' or a number in [0, {period:g}) [m] "
-                                    f"({meaning})")
 
+
+def _contact(raw: dict, train: Train | MovingForces) -> HertzContact:
+    """``[contact]``: the Hertz law (``c_H`` [N/m^1.5] defaults to the first vehicle's)."""
     contact_t = raw.get("contact", {})
     model = contact_t.get("model", "hertz")
     if model not in CONTACT_MODELS:
         raise CampaignError("contact.model", model, f"one of {list(CONTACT_MODELS)}")
-    default_cH = next((v.c_H for v in getattr(train, "vehicles", ()) if v.c_H is not None),
-                      DEFAULT_C_H)
+    vehicles = train.vehicles if isinstance(train, Train) else ()
+    default_cH = next((v.c_H for v in vehicles if v.c_H is not None), DEFAULT_C_H)
     c_H = float(_in_range("contact.c_H", contact_t.get("c_H", default_cH)))
-    contact = HertzContact(c_H=c_H, linear=model == "hertz-linear")
+    return HertzContact(c_H=c_H, linear=model == "hertz-linear")
 
+
+def _irregularity(raw: dict) -> tuple[TrackPSD | None, Irregularity, dict | None]:
+    """``[irregularity]``: ``(psd, generator settings, the table of a measured profile or
+    None)``; a measured file replaces the keys of a PSD (refused beside it, :func:`_measured`)."""
     irr = raw.get("irregularity", {})
     measured_irr = irr if "file" in irr or "offset" in irr else None
     if measured_irr is not None:
-        irr = {}  # a measured file replaces the keys of a PSD (refused beside it)
+        irr = {}
     psd_name = irr.get("psd", "none")
     if psd_name not in PSD_NAMES:
         raise CampaignError("irregularity.psd", psd_name, f"one of {list(PSD_NAMES)}")
@@ -530,7 +510,12 @@ def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None
     if generator not in GENERATORS:
         raise CampaignError("irregularity.generator", generator, f"one of {list(GENERATORS)}")
     terms = _in_range("irregularity.terms", irr.get("terms", 2000))
+    return psd, Irregularity(generator, terms), measured_irr
 
+
+def _run(raw: dict) -> tuple[float, RunSettings]:
+    """``[run]``: ``(speed [m/s], settings)``; ``integrator`` may still be ``"auto"``
+    (:func:`_resolved` gives the track's)."""
     run_t = raw.get("run", {})
     if "speed" not in run_t:
         raise CampaignError("run.speed", None, "a finite number > 0 [m/s]")
@@ -554,54 +539,53 @@ def _case(index: int, raw: dict, sweep: dict[str, Any], base: Path | None = None
             raise CampaignError("run.dt", dt, "'auto' or a time step > 0 [s]")
     else:
         dt = float(_in_range("run.dt", dt))
+    return speed, RunSettings(distance, warmup, integrator, dt, precision)
 
-    ens = raw.get("ensemble", {})
-    size = _in_range("ensemble.size", ens.get("size", 100))
-    chunk = _in_range("ensemble.chunk", ens.get("chunk", 256))
 
-    exceedance = None
-    exc_t = raw.get("analysis", {}).get("exceedance")
-    if exc_t is not None:
-        allowed = {"above_static", "distance"}
-        extra = sorted(set(exc_t) - allowed)
-        if extra:
-            raise CampaignError(f"analysis.exceedance.{extra[0]}", exc_t[extra[0]],
-                                f"one of the keys {sorted(allowed)}")
-        missing = sorted(allowed - set(exc_t))
-        if missing:
-            raise CampaignError(f"analysis.exceedance.{missing[0]}", None, "a number > 0")
-        exceedance = (
-            float(_in_range("analysis.exceedance.above_static", exc_t["above_static"])),
-            float(_in_range("analysis.exceedance.distance", exc_t["distance"])))
-
-    rec = raw.get("record", {})
-    histories = _in_range("record.histories", rec.get("histories", 0))
-    every = _in_range("record.every", rec.get("every", 10))
-
-    try:
-        system = System(train, track, contact, speed)
-    except ModelError as exc:
-        raise CampaignError(exc.key, exc.value, exc.allowed) from None
-    if integrator == "auto":  # the track says which method its cases need
-        integrator = track.DEFAULT_INTEGRATOR
-    if precision == "f32":
+def _resolved(run: RunSettings, track: TrackModel) -> RunSettings:
+    """``run`` with ``integrator = "auto"`` resolved to the track's
+    :attr:`~taichi_rail.tracks.base.TrackModel.DEFAULT_INTEGRATOR` (the track says which
+    method its cases need), and ``precision = "f32"`` refused where it is not offered."""
+    integrator = track.DEFAULT_INTEGRATOR if run.integrator == "auto" else run.integrator
+    if run.precision == "f32":
         reason = f32_refusal(track.model, integrator)
         if reason is not None:
-            raise CampaignError("run.precision", precision,
+            raise CampaignError("run.precision", run.precision,
                                 f"'f64' for run.integrator = {integrator!r} on track.model = "
                                 f"{track.model!r}: {reason} (docs/architecture.md, "
                                 "\"Single precision\")")
-    measured = None
-    if measured_irr is not None:
-        measured = _measured(measured_irr, Path.cwd() if base is None else base, system,
-                             distance)
-        psd = measured.psd
-    return Case(index=index, sweep=sweep, system=system, psd=psd,
-                irregularity=Irregularity(generator, terms),
-                run=RunSettings(distance, warmup, integrator, dt, precision),
-                ensemble=EnsembleSettings(size, chunk), exceedance=exceedance,
-                record=RecordSettings(histories, every), raw=raw, defects=defects,
-                measured=measured)
+    return replace(run, integrator=integrator)
+
+
+def _ensemble(raw: dict) -> EnsembleSettings:
+    """``[ensemble]``: realisations per case and per kernel launch."""
+    ens = raw.get("ensemble", {})
+    return EnsembleSettings(_in_range("ensemble.size", ens.get("size", 100)),
+                            _in_range("ensemble.chunk", ens.get("chunk", 256)))
+
+
+def _exceedance(raw: dict) -> tuple[float, float] | None:
+    """``[analysis] exceedance``: ``(above_static [N], distance [m])`` or ``None``."""
+    exc_t = raw.get("analysis", {}).get("exceedance")
+    if exc_t is None:
+        return None
+    allowed = {"above_static", "distance"}
+    extra = sorted(set(exc_t) - allowed)
+    if extra:
+        raise CampaignError(f"analysis.exceedance.{extra[0]}", exc_t[extra[0]],
+                            f"one of the keys {sorted(allowed)}")
+    missing = sorted(allowed - set(exc_t))
+    if missing:
+        raise CampaignError(f"analysis.exceedance.{missing[0]}", None, "a number > 0")
+    return (float(_in_range("analysis.exceedance.above_static", exc_t["above_static"])),
+            float(_in_range("analysis.exceedance.distance", exc_t["distance"])))
+
+
+def _record(raw: dict) -> RecordSettings:
+    """``[record]``: the kept time histories."""
+    rec = raw.get("record", {})
+    return RecordSettings(_in_range("record.histories", rec.get("histories", 0)),
+                          _in_range("record.every", rec.get("every", 10)))
 
 
 MEASURED_ALONE = ("psd", "track_class", "band", "generator", "terms")
@@ -641,8 +625,6 @@ def _measured(irr: dict, base: Path, system: System, distance: float) -> Measure
             raise CampaignError("irregularity.offset", offset, "'uniform' or a number >= 0 [m]")
     else:
         offset = _positive("irregularity.offset", offset, "m", allow_zero=True)
-    from .case_plan import _wheel_x
-
     try:
         try:
             stat = path.stat()
@@ -653,14 +635,15 @@ def _measured(irr: dict, base: Path, system: System, distance: float) -> Measure
             raise
         profile, psd = _read_measured(str(path.resolve()), stat.st_mtime_ns, stat.st_size)
         spec = MeasuredSpec(profile, offset, psd)
-        spec.check(float(-np.min(_wheel_x(system))), distance)
+        spec.check(float(-np.min(wheel_positions(system))), distance)
     except ModelError as exc:
         raise CampaignError(exc.key, exc.value, exc.allowed) from None
     return spec
 
 
 def _defects(entries: Any) -> Defects:
-    """Parse the ``[[defect]]`` tables (docs/campaign.md; rules in :mod:`ensembles.case_plan`)."""
+    """Parse the ``[[defect]]`` tables (docs/campaign.md; the model in :mod:`ensembles.case`,
+    the rules of their placing in :mod:`ensembles.case_plan`)."""
     if not isinstance(entries, list):
         raise CampaignError("defect", entries, "an array of tables [[defect]]")
     flats, joints, hung = [], [], []
@@ -815,7 +798,7 @@ def load_campaign(source: str | Path, base: str | Path | None = None) -> Campaig
             try:
                 for key, value in sweep.items():
                     _apply(case_raw, key, value)
-                cases.append(_case(len(cases), case_raw, sweep, folder))
+                cases.append(parse_case(len(cases), case_raw, sweep, folder))
             except CampaignError as exc:
                 if not sweep:
                     raise

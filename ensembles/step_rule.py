@@ -34,13 +34,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.linalg
 
 from taichi_rail import fixed_mesh_model
 from taichi_rail.integrators import linearised_matrices
+
+if TYPE_CHECKING:
+    from .case import Case
 
 PROFILE_RESOLUTION = 0.35
 """``omega dt`` [-] at the top of the irregularity band (1 % phase error)."""
@@ -87,7 +90,7 @@ class StepChoice:
         return min(self.limits, key=self.limits.get)
 
 
-def accuracy_dt(case: Any, model: Any, lin: Any) -> StepChoice:
+def accuracy_dt(case: Case, model: Any, lin: Any) -> StepChoice:
     """The :class:`StepChoice` of a campaign case (module docstring) with its planned
     ``model`` (either kind) and linearised system ``lin`` (co-moving tracks, else
     ``None``)."""
@@ -109,7 +112,7 @@ def accuracy_dt(case: Any, model: Any, lin: Any) -> StepChoice:
     return StepChoice(dt=min(limits.values()), limits=limits, contact_frequency=f_c)
 
 
-def defect_dt(case: Any) -> float:
+def defect_dt(case: Case) -> float:
     """The **defects** rule [s]: the shortest wheel-flat length or dipped-joint half length
     over ``c DEFECT_STEPS``; ``inf`` without defects. Also a cap on the explicit steps of
     ``run.dt = "auto"`` on tracks without discrete supports (``ensembles.case_plan``): on the

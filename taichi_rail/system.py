@@ -121,6 +121,13 @@ def assemble_vehicle_part(system: System
     return vm, k_H, vm.static_loads, False
 
 
+def wheel_positions(system: System) -> np.ndarray:
+    """The wheel positions along the train [m] (n_w,): the leading wheel at 0, the others
+    behind it (negative); a moving-force group's force positions."""
+    vm, _, _, prescribed = assemble_vehicle_part(system)
+    return np.asarray(system.train.wheel_x if prescribed else vm.wheel_x, dtype=float)
+
+
 def assemble(system: System) -> LinearSystem:
     """Assemble the linear(ised) pieces of ``system`` (see :class:`LinearSystem`).
 

@@ -14,12 +14,15 @@ from __future__ import annotations
 
 from abc import ABC
 from dataclasses import dataclass, field, fields, is_dataclass
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
 from ..defects import check_joint_start
 from ..errors import ModelError, check_plausible
+
+if TYPE_CHECKING:
+    from ..support_field import SupportVariability
 
 MAX_TRACK_DOFS = 2000
 """Largest track a campaign may build: the stability bound and the static solves use dense
@@ -262,10 +265,34 @@ class TrackModel(ABC):
                                     "leading wheel is when recording starts, within one "
                                     "wheel revolution")
 
+    @property
+    def support_variability(self) -> SupportVariability | None:
+        """The track's random supports and start offset
+        (:class:`~taichi_rail.support_field.SupportVariability`); ``None`` (default): a track
+        without sleepers to vary."""
+        return None
+
+    def check_flats(self, flats) -> None:
+        """Refuse wheel flats this track cannot place, when the campaign loads and again
+        when a case is planned; ``flats`` are ``ensembles.case.FlatSpec`` (``flat``,
+        ``phase``). Default: a numeric ``phase`` [m] must lie in :meth:`flat_phase_range`.
+
+        Raises
+        ------
+        ModelError
+            Naming ``defect.phase``.
+        """
+        for f in flats:
+            period, meaning = self.flat_phase_range(f.flat)
+            if isinstance(f.phase, float) and not 0.0 <= f.phase < period:
+                raise ModelError("defect.phase", f.phase,
+                                 f"'uniform', 'grid' or a number in [0, {period:g}) [m] "
+                                 f"({meaning})")
+
     def defect_sites(self, wheel_x: np.ndarray, x_lead0: float, warmup: float,
                      distance: float, defects) -> DefectSites:
         """Where the case's defects sit (:class:`DefectSites`); ``defects`` has ``flats``,
-        ``joints``, ``hung`` (``ensembles.case_plan.Defects``); ``x_lead0`` [m] is the
+        ``joints``, ``hung`` (``ensembles.case.Defects``); ``x_lead0`` [m] is the
         leading wheel's track position at ``t = 0`` (co-moving tracks: ``-warmup``).
 
         Default, a track without sleepers (docs/campaign.md, "defect"): positions are

@@ -885,6 +885,16 @@ class FEDiscreteTrack(TrackModel):
         the sleeper (:meth:`defect_sites`)."""
         return float(self.bay), "the first impact's offset past the sleeper"
 
+    def check_flats(self, flats) -> None:
+        """Refuse ``track.start_offset = "uniform"`` with a wheel flat (the flat's
+        ``defect.phase`` already places its impact in the bay), then a numeric phase
+        outside ``[0, bay)`` (:meth:`TrackModel.check_flats`)."""
+        if flats and self.support_variability.random_offset:
+            raise ModelError("track.start_offset", "uniform",
+                             "a fixed offset with a wheel flat (its defect.phase = 'uniform' "
+                             "already places the impact anywhere in the bay)")
+        super().check_flats(flats)
+
     def defect_sites(self, wheel_x: np.ndarray, x_lead0: float, warmup: float,
                      distance: float, defects) -> DefectSites:
         """Wheel flat: the first impact falls ``phase`` past sleeper ``k0``, the first
