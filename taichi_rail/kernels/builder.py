@@ -448,7 +448,7 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         for j in ti.static(range(nw)):
             history[r, k, j] = P[j, l]
 
-    completed = completed_function(ti, bool(settings.loop_limit))
+    completed = completed_function(ti, bool(settings.loop_limit), f64)
 
     def make(layout: PoolLayout) -> Any:
         """The kernel reading the model's pooled arrays at the places of ``layout``."""

@@ -21,15 +21,15 @@ a loop, and once the limit is spent it makes one lap instead of ``count + 1``.
 from typing import Any
 
 
-def completed_function(ti: Any, limited: bool) -> Any:
-    """``completed(count, ran)``: the steps a launch completed (an f64 scalar), ``count``,
-    or ``-1.0`` where a driver with a shared loop limit (``limited``) cut the launch short;
-    ``ran`` is the time loop's own count of its laps (only read where ``limited``)."""
-    f64 = ti.f64
+def completed_function(ti: Any, limited: bool, fp: Any) -> Any:
+    """``completed(count, ran)``: the steps a launch completed (a scalar of the kernel's
+    float type ``fp``, ``ti.f64`` or ``ti.f32``), ``count``, or ``-1.0`` where a driver with
+    a shared loop limit (``limited``) cut the launch short; ``ran`` is the time loop's own
+    count of its laps (only read where ``limited``)."""
 
     @ti.func
     def completed(count, ran):
-        done = ti.cast(count, f64)
+        done = ti.cast(count, fp)
         if ti.static(limited):
             # count + 1 laps with no break: a run-time trip count, so no compiler unrolls it
             laps = 0

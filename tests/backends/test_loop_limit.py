@@ -22,7 +22,7 @@ import json
 import taichi as ti
 from taichi_rail.kernels.loop_limit import completed_function
 ti.init(arch=ti.vulkan, offline_cache=False, log_level=ti.ERROR)
-completed = completed_function(ti, True)
+completed = completed_function(ti, True, ti.f64)
 out = ti.ndarray(ti.f64, 3)
 
 @ti.kernel
