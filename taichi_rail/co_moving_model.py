@@ -240,8 +240,9 @@ class EnsembleModel:
         return {}
 
     def implicit_track(self, c_v: float, c_d: float) -> TrackOperators:
-        """Newmark's banded track operators with ``c_v = gamma dt`` [s], ``c_d = beta dt²``
-        [s²] (:func:`~taichi_rail.implicit.banded_track_operators`)."""
+        """The banded track operators of the effective matrix ``M + c_v C + c_d K`` (the
+        integrator's operator coefficients ``c_v`` [s], ``c_d`` [s²];
+        :func:`~taichi_rail.implicit.banded_track_operators`)."""
         from .implicit import banded_track_operators
 
         return banded_track_operators(self, c_v, c_d)

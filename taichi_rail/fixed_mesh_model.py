@@ -363,8 +363,9 @@ class MeshEnsembleModel:
         return {"mesh": self.mesh.element_length / (self.speed * element_steps)}
 
     def implicit_track(self, c_v: float, c_d: float) -> TrackOperators:
-        """Newmark's track operators on the mesh with ``c_v = gamma dt`` [s], ``c_d = beta
-        dt²`` [s²] (:func:`~taichi_rail.implicit.mesh_track_operators`)."""
+        """The track operators on the mesh of the effective matrix ``M + c_v C + c_d K``
+        (the integrator's operator coefficients ``c_v`` [s], ``c_d`` [s²];
+        :func:`~taichi_rail.implicit.mesh_track_operators`)."""
         from .implicit import mesh_track_operators
 
         return mesh_track_operators(self, c_v, c_d)

@@ -1,28 +1,32 @@
-"""The constant operators of the implicit (Newmark) step of one case at one time step.
+"""The constant operators of an implicit step of one case at one time step.
 
-Newmark's step (:class:`taichi_rail.integrators.Newmark`) solves, for the accelerations
-``a`` at the end of the step, ``S a = f(y*, v*) + B P`` with the predictor state ``y*, v*``
-and the effective matrix ``S = M + gamma dt C + beta dt² K`` of the **linear** part of the
-model, the contact forces ``P`` being found by Newton through the dynamic flexibility at the
-contact points. ``S`` is constant for a case and a ``dt``: it is factorised here once, on
-the host, and the kernel and the numpy reference only apply it.
+An implicit step solves, for the accelerations ``a`` at the end of the step, ``S a = r +
+B P`` with a right-hand side ``r`` of the predictor state (Newmark,
+:class:`taichi_rail.integrators.Newmark`: ``r = f(y*, v*)``; HHT-α, :mod:`taichi_rail.hht`:
+a weighted sum with the start of the step) and the effective matrix ``S = M + c_v C + c_d K``
+of the **linear** part of the model, the contact forces ``P`` being found by Newton through
+the dynamic flexibility at the contact points (scaled by ``c_d``). The integrator gives
+``(c_v, c_d)`` (:meth:`~taichi_rail.integrators.Integrator.operator_coefficients`; Newmark:
+``c_v = gamma dt``, ``c_d = beta dt²``), and the operators depend on nothing else of it.
+``S`` is constant for a case and a ``dt``: it is factorised here once, on the host, and the
+kernel and the numpy reference only apply it.
 
-* The vehicle: ``H_v = (I + gamma dt A_C + beta dt² A_K)^-1`` (n_v, n_v), dense, with its
+* The vehicle: ``H_v = (I + c_v A_C + c_d A_K)^-1`` (n_v, n_v), dense, with its
   block structure (a train's vehicles are uncoupled: :attr:`ImplicitOperators.ranges`), and
   ``H_v W`` (n_v, n_w), the acceleration per newton of each contact force.
 * A co-moving track (lumped mass; rigid, discrete masses, the convected FD beam):
-  ``A_t = I + gamma dt M^-1 C + beta dt² M^-1 K`` in banded factor storage
+  ``A_t = I + c_v M^-1 C + c_d M^-1 K`` in banded factor storage
   (:func:`taichi_rail.band_storage.triangular_factor`; the convected beam's is non-symmetric), and
   the track part of the flexibility, constant (the contact DOFs do not move).
-* A fixed mesh (consistent mass): the banded Cholesky factor of ``S_t = M + gamma dt C_s +
-  beta dt² K_s`` with **every support element active at its nominal stiffness and damping**
+* A fixed mesh (consistent mass): the banded Cholesky factor of ``S_t = M + c_v C_s +
+  c_d K_s`` with **every support element active at its nominal stiffness and damping**
   (ballast factor 1, no lift-off) and the dense ``S_t^-1`` (n_t, n_t), from which the kernel
   forms the flexibility between the wheels wherever they are on the mesh.
 
 Support elements that differ from the nominal ones (a hung sleeper, a pad or ballast
 element lifted off, per-sleeper variability) are exact in the forces, which the step
 evaluates at the predictor state, and enter the effective matrix at their nominal value:
-the step is then Newmark's on the true model with the mass raised by ``beta dt² (K_nominal
+the step is then Newmark's on the true model with the mass raised by ``c_d (K_nominal
 - K_true)`` on those DOFs, a perturbation of second order in ``dt`` (a hung sleeper at
 ``dt = 1e-4`` s: 0.2 % of the sleeper's mass), stable while the true support is not
 stiffer than the nominal one (docs/model.md §7).
@@ -47,11 +51,12 @@ _CACHE: OrderedDict[tuple, tuple[Any, ImplicitOperators]] = OrderedDict()
 
 @dataclass(frozen=True)
 class ImplicitOperators:
-    """Newmark's constant operators of one model at one ``dt`` (module docstring).
+    """An implicit step's constant operators of one model at one ``dt`` (module docstring).
 
     Attributes
     ----------
-    c_v, c_d: ``gamma dt`` [s] and ``beta dt²`` [s²].
+    c_v, c_d: the integrator's operator coefficients [s], [s²] (Newmark: ``gamma dt`` and
+        ``beta dt²``).
     vehicle: ``[H_v | H_v W]`` (n_v, n_v + n_w) [-, 1/kg] (one zero row without vehicle DOFs).
     ranges: per vehicle DOF ``[k_lo, k_hi, w_lo, w_hi]`` (n_v, 4) int32: the columns of its
         vehicle block (where ``A_K``, ``A_C`` and ``H_v`` may be nonzero) and the wheels where
@@ -59,7 +64,7 @@ class ImplicitOperators:
     track_factor: the track's effective matrix in banded factor storage (n_t, 2 b + 1)
         (co-moving: ``A_t``; fixed mesh: ``S_t``), one zero element without track DOFs.
     track_response: co-moving tracks: ``[F_t | Zᵀ]`` (n_w, n_w + n_t): the track part of the
-        flexibility [m/N per s²] (times ``beta dt²`` in the kernel) and, per wheel, the
+        flexibility [m/N per s²] (times ``c_d`` in the kernel) and, per wheel, the
         track's accelerations per newton of its contact force ``Z = A_t^-1 M_t^-1 B``
         [1/kg]; fixed mesh: ``S_t^-1`` (n_t, n_t) [1/kg] (symmetric: row ``d`` is the
         response to a unit load on DOF ``d``).
@@ -94,15 +99,18 @@ class TrackOperators(NamedTuple):
 
 def operators(model: Any, integrator: Any, dt: float) -> ImplicitOperators:
     """The :class:`ImplicitOperators` of ``model`` (a
-    :class:`~taichi_rail.time_domain_model.TimeDomainModel`, either kind) for ``integrator`` (its
-    ``beta``, ``gamma``) at ``dt`` [s]; cached (the model is kept alive with them, so its
-    ``id`` is not reused)."""
-    key = (id(model), float(dt), float(integrator.beta), float(integrator.gamma))
+    :class:`~taichi_rail.time_domain_model.TimeDomainModel`, either kind) for ``integrator``
+    at ``dt`` [s]: those of its operator coefficients ``(c_v, c_d)``
+    (:meth:`~taichi_rail.integrators.Integrator.operator_coefficients`), cached by the model
+    and the coefficients (the model is kept alive with them, so its ``id`` is not reused;
+    two integrators with the same coefficients share them)."""
+    c_v, c_d = integrator.operator_coefficients(dt)
+    key = (id(model), float(c_v), float(c_d))
     hit = _CACHE.get(key)
     if hit is not None and hit[0] is model:
         _CACHE.move_to_end(key)
         return hit[1]
-    ops = _build(model, integrator.gamma * dt, integrator.beta * dt * dt)
+    ops = _build(model, c_v, c_d)
     _CACHE[key] = (model, ops)
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)

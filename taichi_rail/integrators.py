@@ -11,6 +11,14 @@ builder splices into the ensemble kernel, :mod:`taichi_rail.kernels.builder`) an
 two steps use the same update formulas in the same floating-point order. A new integrator is
 a new subclass registered in :data:`INTEGRATORS`: nothing else dispatches on its name.
 
+An implicit integrator (:attr:`Integrator.implicit`) also gives the coefficients ``(c_v,
+c_d)`` of its effective matrix ``M + c_v C + c_d K`` (:meth:`Integrator.operator_coefficients`):
+:mod:`taichi_rail.implicit` factorises the case's operators from them alone, and ``c_d``
+scales the dynamic flexibility through which its step solves the contact forces. Newmark's
+step (:class:`Newmark`) gives its pieces to the others: the Newton solve (:meth:`Newmark.newton`,
+:meth:`Newmark.taichi_newton`) and the right-hand side's functions; HHT-α
+(:mod:`taichi_rail.hht`) is such a step, in its own module.
+
 Stability. Newmark (average acceleration) is A-stable: no step bound, its step is chosen
 for accuracy (:class:`Newmark`). An explicit step is stable on the linearised system (Hertz
 springs ``k_H`` at the static load included) when every eigenvalue ``lambda`` of its
@@ -157,6 +165,15 @@ class Integrator:
         """The one-step (amplification) matrix on ``q'' = -Ak q - Ac q'`` ((n, n) each:
         ``M^-1 K`` [1/s²] and ``M^-1 C`` [1/s]) at ``dt`` [s] (:func:`amplification_matrix`)."""
         raise NotImplementedError
+
+    def operator_coefficients(self, dt: float) -> tuple[float, float]:
+        """An implicit step's coefficients ``(c_v, c_d)`` ([s], [s²]) of its effective matrix
+        ``M + c_v C + c_d K`` at ``dt`` [s]: :func:`taichi_rail.implicit.operators` builds the
+        case's constant operators from them alone (and caches them by them), and ``c_d`` is
+        the scale of the dynamic flexibility between the contact points (the track's
+        ``flex`` and the vehicle's ``H_v W``, :class:`Newmark`). Explicit integrators have
+        none."""
+        raise NotImplementedError(f"{self.name} is explicit: it has no effective matrix")
 
 
 @dataclass(frozen=True)
@@ -422,6 +439,19 @@ class Newmark(Integrator):
         """Unconditionally stable: infinite for every mode."""
         return np.full(lam.shape, np.inf)
 
+    def operator_factors(self) -> tuple[float, float]:
+        """``(k_v, k_d)`` [-] with ``c_v = k_v dt``, ``c_d = k_d dt²``
+        (:meth:`operator_coefficients`): ``(gamma, beta)``. Plain numbers, so that the
+        kernel forms ``c_v``, ``c_d`` from its run-time ``dt`` with the same operations as
+        the host."""
+        return self.gamma, self.beta
+
+    def operator_coefficients(self, dt: float) -> tuple[float, float]:
+        """``(c_v, c_d) = (gamma dt, beta dt²)`` ([s], [s²]): the effective matrix
+        ``M + gamma dt C + beta dt² K`` (see :meth:`Integrator.operator_coefficients`)."""
+        k_v, k_d = self.operator_factors()
+        return k_v * dt, k_d * dt * dt
+
     work = ("ys", "vs", "acc", "newton")
     """The predictor displacements and velocities, ``a0`` (the step's accelerations without
     contact forces) and Newton's arrays (:data:`NEWTON_LAYOUT`)."""
@@ -477,26 +507,23 @@ class Newmark(Integrator):
                 break
         return np.where(active[:, None], NOT_CONVERGED_FORCE, P)
 
-    def taichi_step(self, ti, pk, n, rhs):
-        """Newmark's step on every DOF of a pack (see :meth:`Integrator.taichi_step`).
+    def newton_layout(self, nw: int) -> tuple[int, int, int]:
+        """Where ``delta0``, the residual (then the increment) and the forces start in the
+        ``newton`` work array of ``nw`` wheels; the flexibility ``F`` (row-major) is at 0,
+        the Jacobian at ``nw²``."""
+        D0 = 2 * nw * nw
+        return D0, D0 + nw, D0 + 2 * nw
 
-        ``rhs`` also has ``n_w``, ``prescribed`` and the ``@ti.func``: ``effective(model, u,
-        ud, p, t, xoff, out, scratch)`` (``A_eff^-1 accel(u, ud, P = 0, t)`` into ``out``),
-        ``compressions(model, u, t, p, xoff, work, at)`` (into ``work[p, at + j]``),
-        ``law(model, d, j)`` (force and slope of wheel ``j``), ``flexibility(model, t, xoff,
-        work, p, c_d)`` (``F`` for ``beta dt² = c_d`` into ``work[p, 0 ... n_w² - 1]``,
-        row-major) and ``respond(model,
-        p, t, xoff, work, at, out)`` (``A_eff^-1 M^-1 B P`` into ``out``, ``P_j`` read from
-        ``work[p, at + j]``)."""
+    def taichi_newton(self, ti, pk, rhs):
+        """The ``@ti.func`` ``solve_newton(model, w, p)``: Newton on ``P - law(delta0 - F P)
+        = 0`` (class docstring) per realisation of pack ``p``, on the ``newton`` work array
+        ``w`` (:meth:`newton_layout`: ``F`` and ``delta0`` given, the forces from their start
+        value to the solution, :data:`NOT_CONVERGED_FORCE` where it did not converge)."""
         ld, put, splat = pk.ld, pk.put, pk.splat
-        row = pk.row
-        nw, prescribed = rhs.n_w, rhs.prescribed
-        beta, gamma = self.beta, self.gamma
+        nw = rhs.n_w
         tol, iterations = self.tolerance, self.max_iterations
         F0, J0 = 0, nw * nw  # the flexibility, the Jacobian (row-major)
-        D0 = 2 * nw * nw  # delta0
-        X0 = D0 + nw  # the residual, then the increment
-        P0 = X0 + nw  # the forces
+        D0, X0, P0 = self.newton_layout(nw)  # delta0; the residual, then the increment; P
 
         @ti.func
         def vabs(x):
@@ -545,6 +572,28 @@ class Newmark(Integrator):
                 put(w, p, P0 + j, ti.select(active > 0.0, NOT_CONVERGED_FORCE,
                                             ld(w, p, P0 + j)))
 
+        return solve_newton
+
+    def taichi_step(self, ti, pk, n, rhs):
+        """Newmark's step on every DOF of a pack (see :meth:`Integrator.taichi_step`).
+
+        ``rhs`` also has ``n_w``, ``prescribed`` and the ``@ti.func``: ``effective(model, u,
+        ud, p, t, xoff, out, scratch)`` (``A_eff^-1 accel(u, ud, P = 0, t)`` into ``out``),
+        ``compressions(model, u, t, p, xoff, work, at)`` (into ``work[p, at + j]``),
+        ``law(model, d, j)`` (force and slope of wheel ``j``), ``flexibility(model, t, xoff,
+        work, p, c_d)`` (``F`` scaled by ``c_d``, :meth:`operator_coefficients`, into
+        ``work[p, 0 ... n_w² - 1]``, row-major) and ``respond(model, p, t, xoff, work, at,
+        out)`` (``A_eff^-1 M^-1 B P`` into ``out``, ``P_j`` read from ``work[p, at + j]``).
+        Newton is :meth:`taichi_newton`, shared with the other implicit steps
+        (:mod:`taichi_rail.hht`)."""
+        ld, put, splat = pk.ld, pk.put, pk.splat
+        row = pk.row
+        nw, prescribed = rhs.n_w, rhs.prescribed
+        beta, gamma = self.beta, self.gamma
+        k_v, k_d = self.operator_factors()
+        D0, _, P0 = self.newton_layout(nw)
+        solve_newton = self.taichi_newton(ti, pk, rhs)
+
         @ti.func
         def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,
                  t_next, dt, P, xoff):
@@ -555,8 +604,8 @@ class Newmark(Integrator):
         def newmark(model: ti.template(), y: ti.template(), v: ti.template(),
                     a: ti.template(), ys: ti.template(), vs: ti.template(),
                     acc: ti.template(), w: ti.template(), p, s, t, t_next, dt, P, xoff):
-            c_v = gamma * dt
-            c_d = beta * dt * dt
+            c_v = k_v * dt  # operator_coefficients(dt), in the kernel's float type
+            c_d = k_d * dt * dt
             if s == 0:  # the accelerations of the initial state
                 rhs.accel(model, y, v, p, P, t, xoff, a)
             for i in range(n):

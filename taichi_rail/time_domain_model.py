@@ -162,5 +162,8 @@ class TimeDomainModel(Protocol):
         takes to cross one element over ``element_steps``; none on a co-moving track."""
 
     def implicit_track(self, c_v: float, c_d: float) -> TrackOperators:
-        """The track's part of Newmark's constant operators (:mod:`taichi_rail.implicit`)
-        with ``c_v = gamma dt`` [s] and ``c_d = beta dt²`` [s²]."""
+        """The track's part of an implicit step's constant operators
+        (:mod:`taichi_rail.implicit`) for the effective matrix ``M + c_v C + c_d K``: ``c_v``
+        [s], ``c_d`` [s²] the integrator's operator coefficients
+        (:meth:`~taichi_rail.integrators.Integrator.operator_coefficients`; Newmark:
+        ``gamma dt``, ``beta dt²``)."""

@@ -514,7 +514,9 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
 def _implicit_rhs(ti: Any, pk: Any, hook: TrackHook, nv: int, nw: int, linear: bool,
                   compression: Any, positions: Any, local: Any = None) -> dict[str, Any]:
     """The right-hand-side functions an implicit integrator needs besides ``accel`` and
-    ``contact`` (:meth:`taichi_rail.integrators.Newmark.taichi_step`): the vehicle part in
+    ``contact`` (:meth:`taichi_rail.integrators.Newmark.taichi_step`; ``flexibility``'s
+    ``c_d`` is the integrator's scale of it,
+    :meth:`~taichi_rail.integrators.Integrator.operator_coefficients`): the vehicle part in
     run-time loops over its DOFs (within each vehicle's block: a train compiles in seconds),
     the track's from its hook (:meth:`TrackHook.implicit_functions`). ``local``: the hook's
     interior flexibility (``local(r, xj, track)`` [m/N]) in series with the contact, added
