@@ -15,7 +15,8 @@ Hertz contact forces ``P`` [N] (n_w) on the DOFs, the step from ``(y, v, a)`` (d
     ``v+ = v + dt ((1 - gamma) a + gamma a+)``,
 
 with ``alpha`` in ``[-1/3, 0]`` [-], ``beta = (1 - alpha)² / 4`` and ``gamma = 1/2 - alpha``
-(Hilber, Hughes & Taylor 1977; Hughes, *The Finite Element Method*, 2000, §9.3.3). The
+(Hilber, Hughes & Taylor 1977, "Improved numerical dissipation for time integration
+algorithms in structural dynamics", Earthquake Eng. Struct. Dyn. 5, 283-292). The
 contact force enters as every other force: ``P+`` at ``t+`` with weight ``1 + alpha`` and
 ``P``, the force at the start of the step (the contact law of ``y`` at ``t``, as the
 runner keeps it), with ``-alpha``. ``alpha = 0`` is Newmark's average acceleration
