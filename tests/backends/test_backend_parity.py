@@ -30,8 +30,9 @@ from taichi_rail import devices
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark"]
-"""The cases of the default test run; the beam and the fixed meshes run in the slow suite
-(one to three minutes each on lavapipe)."""
+"""The cases of the default test run; the beam and the fixed meshes run in the slow suite,
+one case per process pair (lavapipe: about 0.1 s per time step of the fe-discrete default
+mesh, a few minutes per case)."""
 SLOW = ["bogie-beam-newmark", "flat-fe-rk4", "flat-fe-newmark", "flat-fe-thesis-newmark",
         "bridge-newmark"]
 
@@ -53,14 +54,15 @@ BACKENDS = {
 }
 
 
-def _run(tmp: Path, name: str, args: list[str], cases: list[str]) -> Path:
+def _run(tmp: Path, name: str, args: list[str], cases: list[str], timeout: float = 1500.0
+         ) -> Path:
     out = tmp / f"{name}.npz"
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     env.setdefault("XDG_RUNTIME_DIR", str(tmp))
     env.pop("TAICHI_RAIL_PACK", None)
     done = subprocess.run([sys.executable, "-m", "benchmarks.parity", "run", *args,
                            "--out", str(out), *cases], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=1500)
+                          capture_output=True, text=True, timeout=timeout)
     assert done.returncode == 0, done.stderr[-3000:]
     return out
 
@@ -92,14 +94,14 @@ def test_backend_matches_the_cpu_per_realisation(backend, cpu_reference):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("case", SLOW)
 @pytest.mark.parametrize("backend", list(BACKENDS))
-def test_beam_and_fixed_mesh_cases_match_the_cpu(backend, tmp_path):
+def test_beam_and_fixed_mesh_cases_match_the_cpu(backend, case, tmp_path):
     args, skip = BACKENDS[backend]
     if skip:
         pytest.skip(skip)
-    cases = SLOW
-    _compare(_run(tmp_path, "cpu", ["--arch", "cpu"], cases),
-             _run(tmp_path, backend, args, cases), cases)
+    _compare(_run(tmp_path, "cpu", ["--arch", "cpu"], [case]),
+             _run(tmp_path, backend, args, [case], timeout=2400.0), [case])
 
 
 def test_every_parity_case_is_a_campaign():
