@@ -176,15 +176,18 @@ def open_store(path: str | os.PathLike) -> xr.Dataset:
     return _open(path)
 
 
-def report(store: str | os.PathLike, out: str | os.PathLike | None = None) -> Path:
+def report(store: str | os.PathLike, out: str | os.PathLike | None = None, *,
+           unverified: bool = False) -> Path:
     """Write ``report.md`` and its PNG figures for a result store into ``out`` (default:
-    ``STORE_report`` beside the store); returns the path of ``report.md``."""
+    ``STORE_report`` beside the store); returns the path of ``report.md``. A store without
+    integrity digests is refused unless ``unverified`` (then reported, marked so:
+    docs/campaign.md, "Result store")."""
     from .reporting import write_report
 
     path = _check_store(store)
     folder = Path(out) if out is not None else path.with_name(
         path.name.removesuffix(".zarr") + "_report")
-    return write_report(path, folder)
+    return write_report(path, folder, unverified=unverified)
 
 
 def _check_store(store: str | os.PathLike) -> Path:

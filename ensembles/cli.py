@@ -102,7 +102,7 @@ def cmd_run(args) -> int:
 def cmd_report(args) -> int:
     from .api import report
 
-    print(report(args.store, args.out))
+    print(report(args.store, args.out, unverified=args.unverified))
     return 0
 
 
@@ -173,6 +173,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("report", help="Markdown report and PNG figures of a result store")
     p.add_argument("store", help="result store written by `run`")
     p.add_argument("--out", help="output folder (default STORE_report)")
+    p.add_argument("--unverified", action="store_true",
+                   help="report a store without integrity digests (older, or removed) "
+                        "anyway, marked unverified; without it such a store is refused")
     p.set_defaults(func=cmd_report)
 
     p = sub.add_parser("profile", help="PSD of a measured level file (Welch, rad/m) with its "

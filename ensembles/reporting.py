@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -103,16 +104,22 @@ def history_psd(time: np.ndarray, force: np.ndarray, static: np.ndarray, speed: 
 
 
 
-def write_report(path: str | Path, out: str | Path) -> Path:
+def write_report(path: str | Path, out: str | Path, *, unverified: bool = False) -> Path:
     """Write ``report.md`` and the figures of the store at ``path`` into ``out``; returns
-    the path of ``report.md``."""
+    the path of ``report.md``. A store without digests (``store.verified``) is refused
+    unless ``unverified``: then it is reported with a warning and a banner saying so
+    (docs/campaign.md, "Result store", "Integrity")."""
     from analysis import figures
 
     path, out = Path(path), Path(out)
-    store.check_integrity(path)
+    verified = store.check_integrity(path, unverified=unverified)
+    if not verified:
+        warnings.warn(f"store {str(path)!r} is UNVERIFIED: it has no digests over its small "
+                      "arrays and attributes, so edits or damage cannot be found; the report "
+                      "says so at the top", stacklevel=2)
     out.mkdir(parents=True, exist_ok=True)
     campaign = store.campaign_of(path)
-    attrs = dict(store.open_store(path).attrs)
+    attrs = store.attributes(path)  # the attributes the digests were checked over
     n_cases = len(campaign.cases)
     reads = [store.read_case(path, pos) for pos in range(n_cases)]
     cases = [runner.case_json(runner.result_from_store(path, pos)) for pos in range(n_cases)]
@@ -126,6 +133,12 @@ def write_report(path: str | Path, out: str | Path) -> Path:
              f"{'default' if attrs.get('threads') in (None, -1) else attrs.get('threads')}, "
              f"scheduler `{attrs.get('scheduler')}`; {len(json.loads(attrs.get('runs', '[]')))}"
              f" run(s) (create + resumes); store chunk {attrs.get('chunk')} realisations.", ""]
+    if not verified:
+        lines += ["**UNVERIFIED store**: it has no digests over its small arrays and "
+                  "attributes, or none bound to each chunk's position (written before "
+                  "taichi-rail had them, or they were removed), so an edit or damage of its "
+                  "contents cannot be found; a run into a new `--out` gives a verified "
+                  "store.", ""]
     if done < total:
         lines += [f"**Incomplete store: {done} of {total} chunks finished** — statistics "
                   "below cover the finished chunks only; `taichi-rail run CAMPAIGN --out "

@@ -37,10 +37,17 @@ only on ``(seed, case, realisation)``) and overwrites the whole region, so nothi
 and nothing is counted twice. Stale ``*.partial`` temporary files of a killed writer are
 removed on resume.
 
-Integrity. Just before its flag, a chunk's SHA-256 goes to ``chunks/digest`` (case, chunk,
-4 uint64): the name, shape and bytes of its region of every array listed in the
-``chunk_arrays`` attribute (fixed at creation: every output array is created with the
-store), read back from the store. A flag set over data that are not there (a power cut
+Integrity (docs/campaign.md, "Result store": "Integrity", "Unverified stores"). Just before
+its flag, a chunk's SHA-256 goes to ``chunks/digest`` (case, chunk, 4 uint64): the chunk's
+position (case position, chunk index, realisations), then the name, shape and bytes of its
+region of every array listed in the ``chunk_arrays`` attribute (fixed at creation: every
+output array is created with the store), read back from the store. The small arrays
+(``store_arrays``) and every attribute are covered by ``store_digest`` (:func:`store_digests`),
+written at creation and, for the ``runs`` entry a resume adds, in the same metadata write as
+that entry; :func:`check_store_digest` names the first item that differs. A store without
+``digest_format`` :data:`DIGEST_FORMAT` is unverified (:func:`verified`): ``report`` refuses
+it unless asked to report it marked so. Plain digests find accidents and careless edits;
+they are no signature. A flag set over data that are not there (a power cut
 without fsync, a full disk, a deleted or edited Zarr chunk: it reads back as the fill value,
 or fails to decode) no longer passes for a finished chunk: :func:`damaged_chunks` finds it,
 ``report`` refuses the store naming the chunk (:func:`check_integrity`), and ``--resume``
@@ -58,9 +65,10 @@ every run and resume), ``precision`` (the kernels' float precision, ``"f64"`` or
 the campaign's ``run.precision``; a store without it is f64), ``dt`` and ``integrator``
 (JSON lists per case, [s] and names),
 ``predicted`` (JSON per case index: the frequency-domain prediction or null),
-``campaign_dir`` (the folder of relative measured-profile files) and ``measured_files``
+``campaign_dir`` (the folder of relative measured-profile files), ``measured_files``
 (JSON: path -> SHA-256 of each ``irregularity.file``; :func:`check_measured_files` refuses a
-resume or a report when one changed).
+resume or a report when one changed), and ``chunk_arrays``, ``store_arrays``,
+``digest_format``, ``store_digest`` (integrity, above).
 """
 
 from __future__ import annotations
@@ -100,6 +108,12 @@ PHASES = ("sampling", "integration")
 """Timed phases of a chunk (``chunks.Timer`` names) stored in ``chunks/seconds``."""
 DIGEST_WORDS = 4
 """A chunk's SHA-256 is stored as 4 uint64 words in ``chunks/digest``."""
+DIGEST_FORMAT = 2
+"""``digest_format`` of the stores written now (docs/campaign.md, "Result store",
+"Integrity"): 2 = chunk digests bound to their (case, chunk) position and ``store_digest``
+over the small arrays and the attributes. A store without the attribute is older: 1 if it
+has ``chunks/digest`` (chunk digests not bound to a position, nothing else covered), else
+0 (no digests); both are *unverified*."""
 
 
 class StoreError(ModelError):
@@ -318,7 +332,12 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
         chunks["seconds"].attrs["phases"] = list(PHASES)
         _new_array(chunks, "digest", (C, K, DIGEST_WORDS), (1, 1, DIGEST_WORDS),
                    ("case", "chunk", "word"), "", dtype=np.uint64, fill=0)
-        group.attrs["chunk_arrays"] = json.dumps(_chunk_arrays(group))
+        group.update_attributes({"chunk_arrays": json.dumps(_chunk_arrays(group)),
+                                 "store_arrays": json.dumps(_store_arrays(group)),
+                                 "digest_format": DIGEST_FORMAT})
+        group = zarr.open_group(literal(path), mode="r+", use_consolidated=False)
+        # read back, like the chunk digests: of what the store holds
+        group.update_attributes({"store_digest": json.dumps(store_digests(group, path))})
         zarr.consolidate_metadata(literal(path))
     finally:
         ctx.__exit__(None, None, None)
@@ -363,6 +382,7 @@ def check_resumable(path: str | Path, campaign, layouts: Sequence[CaseLayout],
         raise StoreError(f"cannot resume {str(path)!r}: it is not a taichi-rail store "
                          f"({type(exc).__name__}); remove it or choose another --out") from None
     check_campaign_text(path)
+    check_store_digest(path)
     check_structure(path)
     if (attrs.get("campaign_sha256") != sha256(campaign.text)
             and not same_campaign(str(attrs.get("campaign_text")), campaign.text)):
@@ -434,7 +454,14 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
                           f"({why}): recomputing it", stacklevel=2)
             group["chunks/done"][case_pos, k] = 0
         runs = json.loads(group.attrs.get("runs", "[]"))
-        group.attrs["runs"] = json.dumps(runs + [_run_entry("resume", provenance)])
+        new = {"runs": json.dumps(runs + [_run_entry("resume", provenance)])}
+        if digest_format(group) >= DIGEST_FORMAT:
+            # the run log and its digest in one write of the group's metadata (one key,
+            # renamed into place): a kill leaves both old or both new
+            digests = json.loads(group.attrs["store_digest"])
+            digests["attrs/runs"] = _item_digest("attrs/runs", new["runs"])
+            new["store_digest"] = json.dumps(digests)
+        group.update_attributes(new)
         _consolidate(path)
     else:
         create(path, campaign, layouts, chunk, provenance)
@@ -506,7 +533,8 @@ def write_chunk(path: str | Path, case_pos: int, k: int, chunk: int, result) -> 
     group["chunks/seconds"][case_pos, k, :] = np.array([timing.get(p, 0.0) for p in PHASES])
     if "chunks/digest" in group:
         # read back: the checksum is of what the store holds, exactly as a check reads it
-        group["chunks/digest"][case_pos, k] = chunk_digest(group, case_pos, k)
+        group["chunks/digest"][case_pos, k] = chunk_digest(group, case_pos, k,
+                                                           digest_format(group))
     group["chunks/done"][case_pos, k] = 1
 
 
@@ -522,15 +550,131 @@ def _dims(array) -> tuple[str, ...]:
     return tuple(array.metadata.dimension_names or ())
 
 
-def chunk_digest(group, case_pos: int, k: int) -> np.ndarray:
+def _store_arrays(group) -> list[str]:
+    """The arrays ``store_digest`` covers: every array of the root group that no store chunk
+    writes (``static``, ``dt``, ``speed``, ``steps``, ``size``, ``history_time`` and the
+    coordinates, the sweep values among them)."""
+    chunked = set(_chunk_arrays(group))
+    return [name for name in sorted(group.array_keys()) if name not in chunked]
+
+
+def digest_format(group) -> int:
+    """The store's ``digest_format`` (:data:`DIGEST_FORMAT`; 1 or 0 for older stores)."""
+    fmt = group.attrs.get("digest_format")
+    if fmt is not None:
+        return int(fmt) if isinstance(fmt, int) and not isinstance(fmt, bool) else -1
+    return 1 if "chunks/digest" in group and "chunk_arrays" in group.attrs else 0
+
+
+def _canonical(value: Any) -> bytes:
+    return json.dumps(value, sort_keys=True, ensure_ascii=True,
+                      separators=(",", ":")).encode()
+
+
+def _item_digest(key: str, value: Any) -> str:
+    """Hex SHA-256 of one ``store_digest`` item: its key and its canonical JSON (an
+    attribute) or dtype, shape and bytes (an array, strings as JSON)."""
+    h = hashlib.sha256(f"taichi-rail store item {key}\n".encode())
+    if isinstance(value, np.ndarray):
+        h.update(f"{value.dtype.str}:{value.shape}\n".encode())
+        if value.dtype.kind in "OUT":
+            h.update(_canonical([str(v) for v in value.ravel().tolist()]))
+        else:
+            h.update(np.ascontiguousarray(value).tobytes())
+    else:
+        h.update(_canonical(value))
+    return h.hexdigest()
+
+
+def _read_array(group, name: str, path: Path | None = None, index: Any = ...) -> np.ndarray:
+    """``group[name][index]``, or :class:`StoreError` naming the array when it is missing
+    or its Zarr chunks cannot be decoded (a flipped byte in a compressed chunk)."""
+    try:
+        return np.asarray(group[name][index])
+    except Exception as exc:  # noqa: BLE001 - corrupt Zarr chunks raise many types
+        where = f"store {str(path)!r}: " if path is not None else ""
+        raise StoreError(f"{where}array {name!r} cannot be read ({type(exc).__name__}): "
+                         "damaged or edited; run into a new --out") from None
+
+
+def store_digests(group, path: Path | None = None) -> dict[str, str]:
+    """``store_digest`` of a store as it is now: ``attrs/NAME`` for every attribute of the
+    root group but ``store_digest`` itself, ``arrays/NAME`` for every array in its
+    ``store_arrays`` attribute (read back from the store)."""
+    out = {f"attrs/{k}": _item_digest(f"attrs/{k}", v) for k, v in group.attrs.items()
+           if k != "store_digest"}
+    for name in json.loads(str(group.attrs.get("store_arrays", "[]"))):
+        out[f"arrays/{name}"] = _item_digest(f"arrays/{name}",
+                                             _read_array(group, name, path))
+    return out
+
+
+def check_store_digest(path: str | Path) -> None:
+    """Raise :class:`StoreError` naming the first small array or attribute that does not
+    match ``store_digest`` (edited, added, removed or undecodable) in a store of
+    :data:`DIGEST_FORMAT`; a store of an older format has none to check (its arrays are
+    still read, so an undecodable one is named)."""
+    path = Path(path)
+    group = _open_group(path, "r")
+    fmt = digest_format(group)
+    if fmt not in (0, 1, DIGEST_FORMAT):
+        raise StoreError(f"store {str(path)!r}: its digest_format "
+                         f"{group.attrs.get('digest_format')!r} is not one this version reads "
+                         f"(0, 1 or {DIGEST_FORMAT}): edited, or written by a newer "
+                         "taichi-rail; it cannot be verified")
+    if fmt < DIGEST_FORMAT:
+        for name in ("case", "size", "static", "dt", "speed", "steps", "history_time"):
+            if name in group:
+                _read_array(group, name, path)
+        return
+    for name in ("store_digest", "store_arrays", "chunk_arrays"):
+        if name not in group.attrs:
+            raise StoreError(f"store {str(path)!r}: its attribute {name!r} is missing "
+                             f"(removed or damaged) in a store of digest_format {fmt}; it "
+                             "cannot be verified, run into a new --out")
+    if "chunks/digest" not in group:
+        raise StoreError(f"store {str(path)!r}: array 'chunks/digest' is missing (removed "
+                         f"or damaged) in a store of digest_format {fmt}; it cannot be "
+                         "verified, run into a new --out")
+    listed = set(json.loads(str(group.attrs["chunk_arrays"]))) | set(
+        json.loads(str(group.attrs["store_arrays"])))
+    for name in sorted(set(group.array_keys()) - listed):
+        # every array is created with the store; one added later is read by nothing that
+        # was checked (an output array added by hand would be reported)
+        raise StoreError(f"store {str(path)!r}: array {name!r} is not covered by its digests "
+                         "(added after the store was created); run into a new --out")
+    try:
+        stored = json.loads(str(group.attrs["store_digest"]))
+        assert isinstance(stored, dict)
+    except Exception:  # noqa: BLE001 - not JSON, or not a mapping
+        raise StoreError(f"store {str(path)!r}: its store_digest cannot be read (edited or "
+                         "damaged); run into a new --out") from None
+    now = store_digests(group, path)
+    for key in sorted(set(stored) | set(now)):
+        if stored.get(key) != now.get(key):
+            kind, name = key.split("/", 1) if "/" in key else ("item", key)
+            what = {"attrs": "attribute", "arrays": "array"}.get(kind, "item")
+            how = ("is missing, but store_digest covers it" if key not in now
+                   else "is not covered by store_digest" if key not in stored
+                   else "does not match store_digest")
+            raise StoreError(f"store {str(path)!r}: {what} {name!r} {how} (edited or "
+                             "damaged); run into a new --out")
+
+
+def chunk_digest(group, case_pos: int, k: int, fmt: int = DIGEST_FORMAT) -> np.ndarray:
     """SHA-256 (as :data:`DIGEST_WORDS` uint64) of store chunk ``k`` of the case at
     ``case_pos``: the name, shape and bytes of its region of every array in the store's
     ``chunk_arrays`` attribute (a deleted Zarr chunk reads back as the fill value, so it
-    changes the digest; an unreadable one raises)."""
+    changes the digest; an unreadable one raises). From ``digest_format`` 2 on, the
+    position ``(case_pos, k)`` and the chunk's realisations come first, so a chunk moved
+    to another place, with its digest, does not match there."""
     chunk = int(group.attrs["chunk"])
     size = int(group["size"][case_pos])
     lo, hi = k * chunk, min(size, (k + 1) * chunk)
     h = hashlib.sha256()
+    if fmt >= 2:
+        h.update(f"taichi-rail chunk case_pos={case_pos} chunk={k} realisations={lo}:{hi}"
+                 "\n".encode())
     for name in json.loads(group.attrs["chunk_arrays"]):
         array = group[name]
         if name == "chunks/seconds":
@@ -549,6 +693,7 @@ def damaged_chunks(path: str | Path) -> list[tuple[int, int, str]]:
     power cut without fsync, a full disk or a hand edit can leave). A store written before
     checksums existed has none to check: ``[]``."""
     group = _open_group(Path(path), "r")
+    fmt = digest_format(group)
     if "chunks/digest" not in group or "chunk_arrays" not in group.attrs:
         return []
     bad = []
@@ -560,7 +705,7 @@ def damaged_chunks(path: str | Path) -> list[tuple[int, int, str]]:
     for case_pos, k in zip(*np.nonzero(done), strict=True):
         try:
             stored = group["chunks/digest"][case_pos, k]
-            ok = np.array_equal(stored, chunk_digest(group, int(case_pos), int(k)))
+            ok = np.array_equal(stored, chunk_digest(group, int(case_pos), int(k), fmt))
             why = "its data do not match the checksum written with its done flag"
         except Exception as exc:  # noqa: BLE001 - corrupt Zarr chunks raise many types
             ok, why = False, f"its data cannot be read ({type(exc).__name__})"
@@ -569,11 +714,30 @@ def damaged_chunks(path: str | Path) -> list[tuple[int, int, str]]:
     return bad
 
 
-def check_integrity(path: str | Path) -> None:
+def verified(path: str | Path) -> bool:
+    """Whether the store has the digests of :data:`DIGEST_FORMAT` (over every chunk, bound
+    to its position, and over the small arrays and attributes); an older store, or one
+    whose digests were removed, is *unverified* (docs/campaign.md, "Integrity")."""
+    return digest_format(_open_group(Path(path), "r")) >= DIGEST_FORMAT
+
+
+def check_integrity(path: str | Path, *, unverified: bool = False) -> bool:
     """Raise :class:`StoreError` naming the first damaged chunk (:func:`damaged_chunks`)
-    and how to repair it, or if the stored campaign text does not match its SHA-256."""
+    and how to repair it, the first small array or attribute that does not match
+    ``store_digest`` (:func:`check_store_digest`), or if the stored campaign text does not
+    match its SHA-256. A store without the digests (:func:`verified`) is refused unless
+    ``unverified`` (then what it has is still checked); returns whether it is verified."""
     check_campaign_text(path)
+    check_store_digest(path)
     check_structure(path)
+    ok = verified(path)
+    if not ok and not unverified:
+        raise StoreError(f"store {str(path)!r} is unverified: it has no digests over its "
+                         "small arrays and attributes and none bound to each chunk's position "
+                         "(written before taichi-rail had them, or they were removed), so "
+                         "edits cannot be found; `taichi-rail report STORE --unverified` "
+                         "reports it marked unverified, a run into a new --out gives a "
+                         "verified store")
     bad = damaged_chunks(path)
     if bad:
         case_pos, k, why = bad[0]
@@ -582,6 +746,7 @@ def check_integrity(path: str | Path) -> None:
         raise StoreError(f"store {str(path)!r}: chunk {k} of case {case_pos} (realisations "
                          f"{k * chunk}-{(k + 1) * chunk - 1}) is damaged{more}: {why}; "
                          "`taichi-rail run CAMPAIGN --out STORE --resume` recomputes it")
+    return ok
 
 
 REQUIRED = ("size", "static", "dt", "speed", "steps", "unstable", "history_force",
@@ -643,35 +808,41 @@ def read_case(path: str | Path, case_pos: int) -> dict[str, Any]:
     seconds summed over finished chunks), ``predicted``, ``smooth_rms`` (per wheel [N] or
     ``None``), ``done`` (K,) bool per chunk.
     """
-    group = _open_group(Path(path), "r")
+    path = Path(path)
+    group = _open_group(path, "r")
     attrs = group.attrs
-    size = int(group["size"][case_pos])
-    static = group["static"][case_pos]
+
+    def read(name: str, *index: Any) -> np.ndarray:
+        return _read_array(group, name, path, index)
+
+    size = int(read("size", case_pos))
+    static = read("static", case_pos)
     nw = int(np.sum(np.isfinite(static)))
-    index = int(group["case"][case_pos])
+    index = int(read("case", case_pos))
     K = len(chunk_ranges(size, int(attrs["chunk"])))
-    done = group["chunks/done"][case_pos, :K].astype(bool)
+    done = read("chunks/done", case_pos, slice(0, K)).astype(bool)
     ok = np.repeat(done, int(attrs["chunk"]))[:size]
-    summaries = {key: group[name][case_pos, :size, :nw][ok]
+    summaries = {key: read(name, case_pos, slice(0, size), slice(0, nw))[ok]
                  for name, key in per_wheel_variables().items() if name in group}
-    ht = group["history_time"][case_pos]
+    ht = read("history_time", case_pos)
     S = int(np.sum(np.isfinite(ht)))
     H = min(group["history_force"].shape[1], size)
-    hist = group["history_force"][case_pos, :H, :S, :nw][ok[:H]] if H else np.zeros((0, S, nw))
+    hist = (read("history_force", case_pos, slice(0, H), slice(0, S), slice(0, nw))[ok[:H]]
+            if H else np.zeros((0, S, nw)))
     hist = hist[np.isfinite(hist).any(axis=(1, 2))]  # padding rows of cases keeping fewer
-    outputs = {name: group[name][case_pos, :size][ok] for name in group.array_keys()
+    outputs = {name: read(name, case_pos, slice(0, size))[ok] for name in group.array_keys()
                if name in OUTPUT_UNITS and name != "contact_force_peak"}
     # an output of another case's track (a campaign sweeping track.model) was never
     # written here: all fill values
     outputs = {k: v for k, v in outputs.items() if not (v.size and np.all(np.isnan(v)))}
-    secs = group["chunks/seconds"][case_pos, :K]
+    secs = read("chunks/seconds", case_pos, slice(0, K))
     timing = {p: float(np.sum(secs[done, i])) for i, p in enumerate(PHASES)}
     predicted = json.loads(attrs["predicted"]).get(str(index))
     smooth_rms = json.loads(attrs.get("smooth_rms", "{}")).get(str(index))
     return {"index": index, "sweep": _case_sweep(path, case_pos), "static": static[:nw],
-            "dt": float(group["dt"][case_pos]), "speed": float(group["speed"][case_pos]),
-            "steps": int(group["steps"][case_pos]), "size": size, "summaries": summaries,
-            "unstable": group["unstable"][case_pos, :size][ok].astype(bool),
+            "dt": float(read("dt", case_pos)), "speed": float(read("speed", case_pos)),
+            "steps": int(read("steps", case_pos)), "size": size, "summaries": summaries,
+            "unstable": read("unstable", case_pos, slice(0, size))[ok].astype(bool),
             "outputs": outputs, "history": hist, "history_time": ht[:S], "timing": timing,
             "predicted": predicted, "smooth_rms": smooth_rms, "done": done}
 
@@ -697,6 +868,12 @@ def campaign_of(path: str | Path):
     campaign = _campaign_cached(str(attrs["campaign_text"]), attrs.get("campaign_dir"))
     check_measured_files(path, attrs, campaign)
     return campaign
+
+
+def attributes(path: str | Path) -> dict[str, Any]:
+    """The store's attributes, from the root group's own metadata (what ``store_digest``
+    covers), not from the consolidated copy."""
+    return dict(_open_group(Path(path), "r").attrs)
 
 
 def open_store(path: str | Path) -> xr.Dataset:

@@ -135,6 +135,7 @@ def test_a_killed_worker_loses_no_chunk(tmp_path, cluster, local):
     assert victim not in survivors and len(survivors) == 1
     assert killed_at < store.done_flags(path).size  # killed mid-run
     assert store.done_flags(path).all()
+    assert store.check_integrity(path)  # the digests right after a worker was lost
     a, b = stored(path), stored(reference)
     for name in DATA:
         assert np.array_equal(a[name], b[name], equal_nan=True), name

@@ -79,12 +79,17 @@ def attrs_of(path: Path) -> dict:
     """Attributes but those of the run that created the store (log, arch, threads, device, and the
     folder the campaign was read from, which only locates measured-profile files)."""
     attrs = dict(store.open_store(path).attrs)
-    for key in ("runs", "arch", "threads", "scheduler", "device", "campaign_dir"):
+    run_keys = ("runs", "arch", "threads", "scheduler", "device", "campaign_dir")
+    for key in run_keys:
         attrs.pop(key)
+    # the digests of everything but those attributes are the same too
+    attrs["store_digest"] = {k: v for k, v in json.loads(attrs["store_digest"]).items()
+                             if k.removeprefix("attrs/") not in run_keys}
     return attrs
 
 
 def assert_same_store(a: Path, b: Path) -> None:
+    assert store.check_integrity(a) and store.check_integrity(b)  # every digest right
     x, y = stored(a), stored(b)
     for name in (*DATA, "run.speed", "done"):
         assert x[name].shape == y[name].shape, name

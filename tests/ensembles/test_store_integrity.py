@@ -4,6 +4,7 @@ recomputes exactly the damaged chunks and gives back the uninterrupted store."""
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -164,3 +165,242 @@ def test_no_write_outside_the_output_path(reference, tmp_path, monkeypatch):
     assert (work / "~" / "x.zarr" / "zarr.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["home", "work"]
     assert list(home.iterdir()) == []
+
+
+# --- every array and attribute `report` reads is covered by a digest (docs/campaign.md,
+# "Result store", "Integrity") ------------------------------------------------------------
+
+CHUNK_ARRAYS = (*DATA, "chunks/seconds")
+"""Written per store chunk, covered by the chunk digests (bound to their position)."""
+SMALL_ARRAYS = ("case", "dt", "history", "history_time", "realisation", "run.speed", "sample",
+                "size", "speed", "static", "steps", "wheel")
+"""Written once at creation, covered by ``store_digest``."""
+ATTRIBUTES = ("arch", "campaign", "campaign_dir", "campaign_sha256", "campaign_text", "chunk",
+              "chunk_arrays", "device", "digest_format", "dt", "integrator", "measured_files",
+              "package", "precision", "predicted", "runs", "scheduler", "seed", "seeds",
+              "smooth_rms", "store_arrays", "store_digest", "threads", "version")
+
+
+def _group(path: Path):
+    import zarr
+
+    return zarr.open_group(str(path), mode="r+", use_consolidated=False)
+
+
+def _consolidate(path: Path) -> None:
+    import zarr
+
+    zarr.consolidate_metadata(str(path))
+
+
+def _report(path: Path, tmp_path: Path, capsys, *extra: str) -> tuple[int, str]:
+    out = tmp_path / "rep"
+    capsys.readouterr()
+    code = cli.main(["report", str(path), "--out", str(out), *extra])
+    err = capsys.readouterr().err.strip()
+    if code == 2:
+        assert len(err.splitlines()) == 1, err
+        assert not (out / "report.md").exists()
+    return code, err
+
+
+def _changed(value):
+    """A value that differs from ``value`` and has its dtype."""
+    value = np.asarray(value)
+    if value.dtype == bool:
+        return ~value
+    if np.issubdtype(value.dtype, np.integer):
+        return value + 1
+    return np.where(np.isnan(value), 1.0, value * 2 + 1)
+
+
+def test_the_lists_here_are_every_array_and_attribute_of_the_store(reference):
+    import zarr
+
+    group = zarr.open_group(str(reference), mode="r", use_consolidated=False)
+    assert set(group.array_keys()) == set(CHUNK_ARRAYS) - {"chunks/seconds"} | set(SMALL_ARRAYS)
+    assert set(group.attrs) == set(ATTRIBUTES)
+    assert store.verified(reference) and store.check_integrity(reference)
+
+
+@pytest.mark.parametrize("name", CHUNK_ARRAYS)
+def test_an_edited_value_of_a_chunk_array_is_found(name, reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    group = _group(path)
+    index = {2: (0, 8), 3: (0, 8, 0), 4: (0, 0, 0, 0)}[group[name].ndim]
+    if name == "chunks/seconds":
+        index = (0, 1, 0)
+    group[name][index] = _changed(group[name][index])
+    chunk = 0 if name == "history_force" else 1
+    assert [(c, k) for c, k, _ in store.damaged_chunks(path)] == [(0, chunk)]
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and f"chunk {chunk} of case 0" in err
+
+
+@pytest.mark.parametrize(("name", "factor"), [(n, None) for n in SMALL_ARRAYS] + [
+    ("static", 2.0), ("speed", 10.0), ("dt", 0.5)])
+def test_an_edited_small_array_is_found_and_named(name, factor, reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    group = _group(path)
+    values = group[name][...]
+    if factor is None:
+        values.flat[0] = _changed(values.flat[0])
+    else:
+        values = values * factor
+    group[name][...] = values
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and f"array {name!r} does not match store_digest" in err
+
+
+def _edited_attribute(name: str, value):
+    if name == "store_digest":
+        digests = json.loads(value)
+        digests["arrays/static"] = "0" * 64
+        return json.dumps(digests)
+    if isinstance(value, bool):
+        return not value
+    if isinstance(value, int):
+        return value + 1
+    return value + " "
+
+
+@pytest.mark.parametrize("name", ATTRIBUTES)
+@pytest.mark.parametrize("how", ["edited", "removed"])
+def test_an_edited_or_removed_attribute_is_found(name, how, reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    group = _group(path)
+    attrs = dict(group.attrs)
+    if how == "edited":
+        attrs[name] = _edited_attribute(name, attrs[name])
+    else:
+        del attrs[name]
+    group.attrs.put(attrs)
+    _consolidate(path)
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2, err
+    expected = {"campaign_text": "campaign_sha256", "campaign_sha256": "campaign_sha256",
+                "digest_format": "digest_format 3" if how == "edited" else "unverified",
+                "store_digest": "store_digest"}.get(name, f"attribute {name!r}")
+    assert expected in err, err
+
+
+def test_the_prediction_scaled_is_found(reference, tmp_path, capsys):
+    """``predicted`` x 1.3 moved a z from -1.45 to -29.4 without a word."""
+    path = _copy(reference, tmp_path)
+    group = _group(path)
+    predicted = json.loads(group.attrs["predicted"])
+    for wheels in predicted.values():
+        for w in wheels or []:
+            w["std"] *= 1.3
+    group.attrs["predicted"] = json.dumps(predicted)
+    _consolidate(path)
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and "attribute 'predicted' does not match store_digest" in err
+
+
+def test_a_campaign_text_with_a_matching_sha256_is_found(reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    group = _group(path)
+    text = TEXT.replace("[30.0, 45.0]", "[300.0, 450.0]")
+    group.update_attributes({"campaign_text": text, "campaign_sha256": store.sha256(text)})
+    _consolidate(path)
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and "attribute 'campaign_sha256' does not match store_digest" in err
+
+
+def _move_chunk(path: Path, src: tuple[int, int], dst: tuple[int, int]) -> None:
+    """Chunk ``src`` (case, k) copied over chunk ``dst`` with its digest and flag."""
+    group = _group(path)
+    (c0, k0), (c1, k1) = src, dst
+    for name in json.loads(group.attrs["chunk_arrays"]):
+        if name == "chunks/seconds":
+            group[name][c1, k1] = group[name][c0, k0]
+        else:
+            n = group[name].shape[1]
+            a, b = slice(min(n, k0 * 8), min(n, k0 * 8 + 8)), slice(min(n, k1 * 8),
+                                                                    min(n, k1 * 8 + 8))
+            if a.stop - a.start == b.stop - b.start:
+                group[name][c1, b] = group[name][c0, a]
+    group["chunks/digest"][c1, k1] = group["chunks/digest"][c0, k0]
+
+
+@pytest.mark.parametrize(("src", "dst"), [((0, 1), (1, 1)), ((0, 0), (1, 0)),
+                                          ((1, 1), (1, 0))])
+def test_a_chunk_moved_with_its_digest_is_found(src, dst, reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    _move_chunk(path, src, dst)
+    assert [(c, k) for c, k, _ in store.damaged_chunks(path)] == [dst]
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and f"chunk {dst[1]} of case {dst[0]}" in err
+
+
+def _strip_digests(path: Path, chunk_digests: bool) -> None:
+    """What an older store looks like: no store digest (and no chunk digests at all, or
+    ones not bound to a position)."""
+    group = _group(path)
+    attrs = dict(group.attrs)
+    for name in ("digest_format", "store_digest", "store_arrays"):
+        del attrs[name]
+    if not chunk_digests:
+        del attrs["chunk_arrays"]
+    group.attrs.put(attrs)
+    group = _group(path)
+    if chunk_digests:
+        for c, k in zip(*np.nonzero(group["chunks/done"][...]), strict=True):
+            group["chunks/digest"][c, k] = store.chunk_digest(group, int(c), int(k), 1)
+    else:
+        shutil.rmtree(path / "chunks" / "digest")
+    _consolidate(path)
+
+
+@pytest.mark.parametrize("chunk_digests", [False, True], ids=["format-0", "format-1"])
+def test_a_store_without_digests_is_refused_or_reported_as_unverified(
+        chunk_digests, reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    _strip_digests(path, chunk_digests)
+    assert not store.verified(path)
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and "unverified" in err and "--unverified" in err
+    code, err = _report(path, tmp_path, capsys, "--unverified")
+    assert code == 0 and "UNVERIFIED" in err
+    assert "**UNVERIFIED store**" in (tmp_path / "rep" / "report.md").read_text()
+    # a resume keeps the older format (no digest blesses what was never checked) ...
+    runner.run_campaign(load_campaign(TEXT), out=path, arch="cpu", resume=True)
+    assert not store.verified(path)
+    # ... and a format-1 store's chunk digests still find damage
+    group = _group(path)
+    group["std"][1, 8, 0] = 1.0
+    assert [(c, k) for c, k, _ in store.damaged_chunks(path)] == ([(1, 1)] if chunk_digests
+                                                                  else [])
+
+
+def test_a_flipped_byte_in_a_small_array_is_one_line_naming_it(reference, tmp_path, capsys):
+    path = _copy(reference, tmp_path)
+    files = [f for f in (path / "static").rglob("*") if f.is_file() and f.name != "zarr.json"]
+    assert files
+    data = bytearray(files[0].read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    files[0].write_bytes(bytes(data))
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and "array 'static'" in err and "Traceback" not in err
+
+
+def test_an_added_output_array_is_found(reference, tmp_path, capsys):
+    """``report`` reads every output array it finds (``store.OUTPUT_UNITS``): one added by
+    hand is covered by no digest, so the store is refused."""
+    path = _copy(reference, tmp_path)
+    group = _group(path)
+    group.create_array("impact_factor", shape=(2, 16), chunks=(1, 8), dtype=float,
+                       fill_value=np.nan, dimension_names=["case", "realisation"])
+    group["impact_factor"][...] = 1.5
+    _consolidate(path)
+    code, err = _report(path, tmp_path, capsys)
+    assert code == 2 and "array 'impact_factor' is not covered" in err
+
+
+def test_a_resume_keeps_the_store_digest_exact(reference, tmp_path):
+    path = _copy(reference, tmp_path)
+    runner.run_campaign(load_campaign(TEXT), out=path, arch="cpu", resume=True)
+    group = _group(path)
+    assert len(json.loads(group.attrs["runs"])) == 2
+    assert store.check_integrity(path)
