@@ -242,6 +242,140 @@ def resonance_route_frequencies(lin: LinearSystem, track: TrackModel | None = No
     return np.sort(wd) / lin.speed
 
 
+UNDAMPED_ZETA = 1.0e-8
+"""A mode in the excitation band with a damping ratio at or below this has no prediction
+(docs/model.md §8, "Lightly damped modes"): an undamped mode has no stationary variance
+(the integral of ``|H|² G`` diverges at its pole), the damping ratio of an undamped system
+comes out of the eigenvalues as round-off (|zeta| < 1e-13 measured), and at 1e-8 the
+transients of a 2 Hz mode at 40 m/s decay over 3e8 m. Above it the adaptive integral
+resolves the resonance (1e-9 relative error against a graded-grid reference at 1.7e-9)."""
+
+STATIONARY_DECAYS = 3.0
+"""The Monte Carlo of a case is stationary when its warmup spans this many decay lengths
+``c / (zeta omega_n)`` of every mode in the excitation band (docs/model.md §8); below it
+``run`` warns that its ``std`` falls short of the stationary ``predicted.std``."""
+
+
+@dataclass(frozen=True)
+class Mode:
+    """A mode of the linearised vehicle-track system: natural frequency ``frequency`` [Hz]
+    (``|lambda| / 2 pi``), damping ratio ``zeta = -Re(lambda)/|lambda|`` and the route
+    frequency of its damped frequency ``route_frequency`` [rad/m]."""
+
+    frequency: float
+    zeta: float
+    route_frequency: float
+
+    def decay_length(self, speed: float) -> float:
+        """Distance travelled while its free vibration decays by e, ``c / (zeta omega_n)``
+        [m] (``inf`` undamped)."""
+        rate = self.zeta * 2.0 * np.pi * self.frequency
+        return float(speed / rate) if rate > 0 else float("inf")
+
+
+def _state_eigenvalues(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
+    n = M.shape[0]
+    Minv = np.linalg.inv(M)
+    return np.linalg.eigvals(np.block([[np.zeros((n, n)), np.eye(n)],
+                                       [-Minv @ K, -Minv @ C]]))
+
+
+def system_modes(lin: LinearSystem, track: TrackModel, band: tuple[float, float] | None = None,
+                 *, receptance: str = "infinite") -> tuple[Mode, ...]:
+    """The oscillatory modes of the linearised system (state-matrix eigenvalues ``lambda``
+    with ``Im lambda > 0``), those whose half-power band ``Omega_n (1 -+ zeta)`` meets
+    ``band`` [rad/m] if one is given.
+
+    Co-moving tracks predicted by their matrices: the eigenvalues of the monolithic system
+    (:meth:`LinearSystem.monolithic`). Tracks predicted by a receptance (``beam-fd``'s
+    infinite beam, ``fe-discrete`` bay-averaged): the vehicle on its Hertz springs in series
+    with the track's dynamic stiffness at the mode's own frequency,
+    ``Z(omega) = (diag(1/k_H) + R_track(omega))^-1`` split into a stiffness ``Re Z`` and a
+    damping ``Im Z / omega`` at the wheel DOFs, iterated on omega from the rigid-track
+    mode (the track's damping and radiation enter the mode's zeta)."""
+    c = lin.speed
+    if lin.track is not None and not (uses_analytic_receptance(track, receptance)
+                                      or bay_averaged(track)):
+        M, C, K, _, _ = lin.monolithic()
+        lam = _state_eigenvalues(M, C, K)
+        lam = lam[lam.imag > 0]
+    else:
+        lam = _contact_modes(lin, track, band, receptance)
+    modes = []
+    for l_ in lam:
+        wn = abs(l_)
+        z = float(-l_.real / wn)
+        om_n = wn / c
+        if band is not None and not (om_n * (1 - abs(z)) <= band[1]
+                                     and om_n * (1 + abs(z)) >= band[0]):
+            continue
+        modes.append(Mode(float(wn / (2 * np.pi)), z, float(l_.imag / c)))
+    return tuple(sorted(modes, key=lambda m: m.frequency))
+
+
+def _contact_modes(lin: LinearSystem, track: TrackModel, band, receptance: str,
+                   iterations: int = 6) -> np.ndarray:
+    """Eigenvalues of the vehicle on the track's contact impedance (see
+    :func:`system_modes`); only modes starting within a factor 2 of ``band`` are iterated."""
+    v = lin.vehicle
+    nw = lin.n_wheels
+    W = np.zeros((v.n_dof, nw))
+    W[v.wheel_dofs, np.arange(nw)] = 1.0
+
+    def eig(Z: np.ndarray, w: float) -> np.ndarray:
+        K = v.K + W @ np.real(Z) @ W.T
+        C = v.C + W @ (np.imag(Z) / w) @ W.T
+        lam = _state_eigenvalues(v.M, C, K)
+        return lam[lam.imag > 0]
+
+    start = eig(np.diag(lin.k_H).astype(complex), 1.0)
+    out = []
+    for l0 in start:
+        if band is not None and not (band[0] / 2 <= abs(l0) / lin.speed <= 2 * band[1]):
+            continue
+        lam = l0
+        for _ in range(iterations):
+            w = max(lam.imag, 1e-9)
+            try:
+                Rt = track_receptance(track, np.array([w]), lin.speed, v.wheel_x, lin.track,
+                                      receptance=receptance)[0]
+            except ModelError:  # e.g. the undamped beam above cut-on: predict refuses it
+                break
+            cand = eig(np.linalg.inv(np.diag(1.0 / lin.k_H) + Rt), w)
+            if cand.size == 0:
+                break
+            lam = cand[np.argmin(np.abs(cand - lam))]
+        out.append(lam)
+    return np.array(out, dtype=complex)
+
+
+def undamped_mode(lin: LinearSystem, track: TrackModel, band: tuple[float, float], *,
+                  receptance: str = "infinite") -> Mode | None:
+    """The least damped mode in ``band`` [rad/m] if its damping ratio is at most
+    :data:`UNDAMPED_ZETA` (no stationary variance: :func:`predict` refuses it), else ``None``."""
+    modes = system_modes(lin, track, band, receptance=receptance)
+    if not modes:
+        return None
+    worst = min(modes, key=lambda m: m.zeta)
+    return worst if worst.zeta <= UNDAMPED_ZETA else None
+
+
+def undamped_reason(mode: Mode) -> str:
+    """One line: why a case with the undamped ``mode`` in its band has no prediction."""
+    return (f"undamped mode: the mode at {mode.frequency:.4g} Hz in the excitation band has "
+            f"damping ratio zeta = {mode.zeta:.3g}; a stationary variance needs "
+            f"zeta > {UNDAMPED_ZETA:g} (docs/model.md §8)")
+
+
+def slow_modes(lin: LinearSystem, track: TrackModel, band: tuple[float, float],
+               warmup: float, *, receptance: str = "infinite") -> tuple[Mode, ...]:
+    """Modes in ``band`` whose decay length ``c / (zeta omega_n)`` exceeds
+    ``warmup / STATIONARY_DECAYS`` [m]: a Monte Carlo with that warmup [m] is not yet
+    stationary in them (docs/model.md §8)."""
+    return tuple(m for m in system_modes(lin, track, band, receptance=receptance)
+                 if STATIONARY_DECAYS * m.decay_length(lin.speed) > warmup)
+
+
 def sleeper_passing(lin: LinearSystem, track: TrackModel, harmonics: int | None = None
                     ) -> tuple[SleeperPassingWheel, ...]:
     """Sleeper-passing harmonic of every wheel on a discretely supported track (smooth rail).
@@ -458,10 +592,17 @@ def predict(system: System, psd: TrackPSD, *, exceedance: tuple[float, float] | 
 
     On ``fe-discrete`` the random part is averaged over the bay and the sleeper-passing
     harmonic is predicted apart (:func:`analysis.periodic_passing.periodic_sleeper_passing`,
-    :class:`WheelPrediction`).
+    :class:`WheelPrediction`). A mode in the band with a damping ratio at most
+    :data:`UNDAMPED_ZETA` is refused (``ModelError``, :func:`undamped_mode`): its variance
+    is not stationary.
     """
     _check_receptance(receptance)
     lin = assemble(system)
+    mode = undamped_mode(lin, system.track, psd.band, receptance=receptance)
+    if mode is not None:
+        raise ModelError("vehicle and track damping", mode.zeta,
+                         f"a damping ratio > {UNDAMPED_ZETA:g} in every mode of the excitation "
+                         f"band ({undamped_reason(mode)})")
     moments = spectral_moments(lin, system.track, psd, receptance=receptance)
     passing = None
     if bay_averaged(system.track):

@@ -2,12 +2,23 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from analysis.figures import plot_frf, plot_psd, plot_sweep
-from analysis.frequency import Prediction, has_prediction, predict
+from analysis.frequency import (
+    STATIONARY_DECAYS,
+    Mode,
+    Prediction,
+    has_prediction,
+    predict,
+    slow_modes,
+    undamped_mode,
+    undamped_reason,
+)
+from taichi_rail.system import assemble
 from taichi_rail.vehicles import MovingForces
 
 from .case import Case
@@ -21,11 +32,38 @@ def predict_case(case: Case) -> Prediction | None:
     dipped joint is a transient the linear prediction does not hold) or random supports (the
     prediction is of the nominal track). ``fe-discrete`` is predicted bay-averaged with its
     sleeper-passing harmonic apart (docs/model.md §8). The one rule for ``predict``, the
-    runner's store and :func:`ensembles.chunks.run_case`."""
+    runner's store and :func:`ensembles.chunks.run_case`. A mode in the excitation band
+    with a damping ratio at most :data:`analysis.frequency.UNDAMPED_ZETA` has no stationary
+    variance: no prediction; a mode whose transients outlast the warmup (a third of
+    ``run.warmup``, :func:`analysis.frequency.slow_modes`) gets a warning, the Monte Carlo
+    of the case not being stationary (docs/model.md §8)."""
     if (case.psd is None or not has_prediction(case.system) or case.defects
-            or _random_supports(case)):
+            or _random_supports(case) or _undamped(case) is not None):
         return None
+    _warn_slow_modes(case)
     return predict(case.system, case.psd, exceedance=case.exceedance)
+
+
+def _undamped(case: Case) -> Mode | None:
+    """The undamped mode in the excitation band of ``case`` (a vehicle on a track with a
+    frequency-domain model and a PSD), else ``None``."""
+    if case.psd is None or not has_prediction(case.system):
+        return None
+    return undamped_mode(assemble(case.system), case.system.track, case.psd.band)
+
+
+def _warn_slow_modes(case: Case) -> None:
+    c = case.system.speed
+    slow = slow_modes(assemble(case.system), case.system.track, case.psd.band,
+                      case.run.warmup)
+    if slow:
+        m = min(slow, key=lambda m: m.zeta)
+        warnings.warn(f"case {case.index}: the mode at {m.frequency:.4g} Hz has damping ratio "
+                      f"zeta = {m.zeta:.3g}; its transients decay over c/(zeta omega_n) = "
+                      f"{m.decay_length(c):.4g} m, longer than run.warmup = {case.run.warmup:g} m "
+                      f"/ {STATIONARY_DECAYS:g}: the Monte Carlo is not stationary "
+                      "and its std falls short of the (stationary) predicted std "
+                      "(docs/model.md §8)", stacklevel=3)
 
 
 def _random_supports(case: Case) -> bool:
@@ -47,6 +85,9 @@ def no_prediction_reason(case: Case) -> str:
     if _random_supports(case):
         return ("random supports (pad_cov, ballast_cov, hung_probability): the frequency "
                 "domain is of the nominal track")
+    mode = _undamped(case)
+    if mode is not None:
+        return undamped_reason(mode)
     return f"no frequency-domain model of track {case.system.track.model!r} in this version"
 
 

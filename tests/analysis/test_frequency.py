@@ -184,3 +184,75 @@ def test_relative_displacement_gives_contact_force():
     resp = frequency_response(lin, system.track, np.geomspace(0.01, 0.6, 20))
     np.testing.assert_allclose(resp.contact_force, -lin.k_H * resp.relative_displacement,
                                rtol=1e-9)
+
+
+def _graded_reference(lin, track, psd, per=4000):
+    """sqrt(m0) by Gauss-Legendre on a grid graded about every in-band resonance (spacing
+    a small fraction of the half-power width zeta Omega_n there)."""
+    from analysis.frequency import system_modes
+
+    lo, hi = psd.band
+    pts = [np.geomspace(lo, hi, 4001), [lo, hi]]
+    for m in system_modes(lin, track, psd.band):
+        h = m.zeta * 2 * np.pi * m.frequency / lin.speed
+        t = np.arcsinh(max(m.route_frequency - lo, hi - m.route_frequency) / h)
+        p = m.route_frequency + h * np.sinh(np.linspace(-t, t, per))
+        pts.append(p[(p > lo) & (p < hi)])
+    e = np.unique(np.concatenate(pts))
+    xg, wg = np.polynomial.legendre.leggauss(6)
+    mid, half = 0.5 * (e[1:] + e[:-1]), 0.5 * np.diff(e)
+    Om = (mid[:, None] + half[:, None] * xg).ravel()
+    S = np.abs(frequency_response(lin, track, Om).contact_force) ** 2 * psd(Om)[:, None]
+    return np.sqrt(np.einsum("k,kw->w", (half[:, None] * wg).ravel(), S))
+
+
+def test_a_lightly_damped_resonance_is_integrated_to_its_stationary_variance():
+    """zeta = 1.7e-5 (c_b and c_g 1e-4 of the flat wagon's): the adaptive integral with the
+    resonances as break points matches a graded-grid reference to 1e-10 (docs/model.md §8,
+    "Lightly damped modes": measured to 1e-9 down to zeta = 1.7e-9)."""
+    from analysis.frequency import system_modes
+
+    psd = make_psd("fra-fryba", 4)
+    system = _wagon(track=DiscreteMassTrack(c_g=20.0), c_b=10.0)
+    lin = assemble(system)
+    modes = system_modes(lin, system.track, psd.band)
+    assert [round(m.frequency, 2) for m in modes] == [2.04, 2.28]
+    assert modes[0].zeta == pytest.approx(1.674e-5, rel=1e-3)
+    got = np.sqrt(spectral_moments(lin, system.track, psd)[:, 0])
+    np.testing.assert_allclose(got, _graded_reference(lin, system.track, psd), rtol=1e-10)
+    assert got[0] == pytest.approx(76495.4, rel=1e-6)
+
+
+def test_an_undamped_mode_is_refused_by_predict():
+    """c_b = c_g = 0: the body modes' zeta is round-off (< 1e-13); the integral diverges,
+    so predict refuses the case (it returned 4.11e10 N after 170 s)."""
+    from analysis.frequency import UNDAMPED_ZETA, system_modes, undamped_mode
+    from taichi_rail.errors import ModelError
+
+    psd = make_psd("fra-fryba", 4)
+    system = _wagon(track=DiscreteMassTrack(c_g=0.0), c_b=0.0)
+    lin = assemble(system)
+    assert all(abs(m.zeta) < 1e-13 for m in system_modes(lin, system.track))
+    mode = undamped_mode(lin, system.track, psd.band)
+    assert mode is not None and mode.zeta <= UNDAMPED_ZETA
+    with pytest.raises(ModelError, match="undamped mode: the mode at 2.2"):
+        predict(system, psd)
+    assert undamped_mode(assemble(_wagon()), DiscreteMassTrack(), psd.band) is None
+
+
+def test_modes_on_the_infinite_beam_match_the_fd_matrices():
+    """The vehicle on the infinite beam's contact impedance (iterated on the mode's
+    frequency) has the zeta of the FD beam's monolithic eigenvalues: with c_b = 0 only the
+    beam's gamma damps the body modes."""
+    from analysis.frequency import system_modes
+
+    psd = make_psd("fra-fryba", 4)
+    system = _wagon(track=BeamFDTrack(), c_b=0.0)
+    lin = assemble(system)
+    inf = system_modes(lin, system.track, psd.band)
+    fd = system_modes(lin, system.track, psd.band, receptance="matrices")
+    assert len(inf) == len(fd) == 2
+    for a, b in zip(inf, fd, strict=True):
+        assert a.frequency == pytest.approx(b.frequency, rel=1e-3)
+        assert a.zeta == pytest.approx(b.zeta, rel=5e-3)
+    assert inf[0].zeta == pytest.approx(7.63e-4, rel=1e-2)

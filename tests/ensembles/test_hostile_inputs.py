@@ -664,3 +664,54 @@ def test_a_beam_mesh_too_fine_for_its_static_start_is_refused_at_once(tmp_path, 
     from ensembles.spec import load_campaign
 
     assert load_campaign(text.replace("nodes = 2000", "nodes = 971")).cases[0]
+
+
+def _predict_json(tmp_path, capsys, text: str) -> tuple[dict, str]:
+    import json
+
+    assert cli.main(["predict", _campaign_file(tmp_path, text), "--json"]) == 0
+    cap = capsys.readouterr()
+    return json.loads(cap.out[cap.out.index("{"):])["cases"][0], cap.err
+
+
+@pytest.mark.parametrize(("vehicle", "track", "frequency"), [
+    # c_b = c_g = 0 predicted 4.11e10 N (after 170 s) against a Monte Carlo 2.03e3 N
+    ("c_b = 0.0", 'model = "discrete-masses"\nc_g = 0.0', "2.2"),
+    # 1e-3 N s/m each predicted 7.67e6 N: zeta 1.7e-9, transients decaying over 1.9e9 m
+    ("c_b = 1e-3", 'model = "discrete-masses"\nc_g = 1e-3', "2.04"),
+    # c_b = 0 on the undamped beam (gamma = 0): the body on the beam below its cut-on
+    ("c_b = 0.0", 'model = "beam-fd"\ngamma = 0.0', "2.3"),
+])
+def test_an_undamped_mode_in_the_band_has_no_prediction(tmp_path, capsys, vehicle, track,
+                                                        frequency):
+    """An undamped mode has no stationary variance (docs/model.md §8, "Lightly damped
+    modes"): ``no_prediction`` names the mode, its zeta and the threshold, at once."""
+    import time
+
+    text = QUICKSTART.replace('preset = "flat-wagon"', f'preset = "flat-wagon"\n{vehicle}')
+    text = text.replace('model = "discrete-masses"', track)
+    start = time.perf_counter()
+    case, _ = _predict_json(tmp_path, capsys, text)
+    assert time.perf_counter() - start < 30.0
+    assert all("predicted" not in w for w in case["wheels"])
+    reason = case["no_prediction"]
+    assert reason.startswith("undamped mode: the mode at " + frequency), reason
+    assert "damping ratio zeta" in reason and "needs zeta > 1e-08" in reason, reason
+
+
+def test_a_lightly_damped_mode_is_predicted_with_a_warning(tmp_path, capsys):
+    """c_b = 0 leaves the body modes zeta = 1.7e-3 (through the track's damper): their
+    stationary sigma_P, 7389 N, is right (a Monte Carlo with a 10 000 m warmup gives
+    7155 N, 95 % CI 6910-7392 N, docs/model.md §8); the quickstart's 400 m warmup is under
+    three decay lengths (1795 m), so its Monte Carlo falls short (5919 N): a warning says so."""
+    text = QUICKSTART.replace('preset = "flat-wagon"', 'preset = "flat-wagon"\nc_b = 0.0')
+    case, err = _predict_json(tmp_path, capsys, text)
+    assert "no_prediction" not in case
+    assert case["wheels"][0]["predicted"]["std"] == pytest.approx(7388.8, rel=1e-4)
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and "not stationary" in lines[0] and "1795 m" in lines[0], lines
+    _, err = _predict_json(tmp_path, capsys, text.replace("warmup = 400.0", "warmup = 6000.0")
+                           .replace("distance = 1400.0", "distance = 7000.0"))
+    assert "not stationary" not in err
+    _, err = _predict_json(tmp_path, capsys, QUICKSTART)  # the shipped one: no warning
+    assert "not stationary" not in err
