@@ -250,10 +250,10 @@ comes out of the eigenvalues as round-off (|zeta| < 1e-13 measured), and at 1e-8
 transients of a 2 Hz mode at 40 m/s decay over 3e8 m. Above it the adaptive integral
 resolves the resonance (1e-9 relative error against a graded-grid reference at 1.7e-9)."""
 
-STATIONARY_DECAYS = 3.0
-"""The Monte Carlo of a case is stationary when its warmup spans this many decay lengths
-``c / (zeta omega_n)`` of every mode in the excitation band (docs/model.md §8); below it
-``run`` warns that its ``std`` falls short of the stationary ``predicted.std``."""
+STATIONARY_SHORTFALL = 0.02
+"""``predict`` and ``run`` warn when the Monte Carlo's sigma_P of a case is expected to fall
+short of the stationary prediction by more than this fraction through a slowly decaying
+mode (:meth:`Mode.shortfall`, docs/model.md §8, "Lightly damped and undamped modes")."""
 
 
 @dataclass(frozen=True)
@@ -271,6 +271,21 @@ class Mode:
         [m] (``inf`` undamped)."""
         rate = self.zeta * 2.0 * np.pi * self.frequency
         return float(speed / rate) if rate > 0 else float("inf")
+
+    def shortfall(self, speed: float, warmup: float, window: float) -> float:
+        """Expected relative shortfall of a Monte Carlo's sigma_P below the stationary one
+        when this mode carries the variance, the realisations start at rest, ``warmup`` [m]
+        is discarded and ``window`` [m] recorded: the variance approaches its stationary
+        value as ``1 - exp(-2 x / L)`` (L the decay length), so sigma falls short by
+        ``L/(4 T) (exp(-2 W/L) - exp(-2 (W + T)/L))`` averaged over the window (to first
+        order; docs/model.md §8, where it matches the Monte Carlo to 1-2 %)."""
+        L = self.decay_length(speed)
+        if not np.isfinite(L):
+            return 0.5
+        if window <= 0:
+            return 0.5 * float(np.exp(-2.0 * warmup / L))
+        return float(L / (4.0 * window) * (np.exp(-2.0 * warmup / L)
+                                           - np.exp(-2.0 * (warmup + window) / L)))
 
 
 def _state_eigenvalues(M: np.ndarray, C: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -368,12 +383,17 @@ def undamped_reason(mode: Mode) -> str:
 
 
 def slow_modes(lin: LinearSystem, track: TrackModel, band: tuple[float, float],
-               warmup: float, *, receptance: str = "infinite") -> tuple[Mode, ...]:
-    """Modes in ``band`` whose decay length ``c / (zeta omega_n)`` exceeds
-    ``warmup / STATIONARY_DECAYS`` [m]: a Monte Carlo with that warmup [m] is not yet
-    stationary in them (docs/model.md §8)."""
-    return tuple(m for m in system_modes(lin, track, band, receptance=receptance)
-                 if STATIONARY_DECAYS * m.decay_length(lin.speed) > warmup)
+               warmup: float, window: float, *, receptance: str = "infinite"
+               ) -> tuple[tuple[Mode, float], ...]:
+    """``(mode, shortfall)`` for the modes in ``band`` whose :meth:`Mode.shortfall` with
+    ``warmup`` and recording ``window`` [m] exceeds :data:`STATIONARY_SHORTFALL`: a Monte
+    Carlo of them is not yet stationary (docs/model.md §8)."""
+    out = []
+    for m in system_modes(lin, track, band, receptance=receptance):
+        d = m.shortfall(lin.speed, warmup, window)
+        if d > STATIONARY_SHORTFALL:
+            out.append((m, d))
+    return tuple(out)
 
 
 def sleeper_passing(lin: LinearSystem, track: TrackModel, harmonics: int | None = None

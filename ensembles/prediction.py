@@ -9,7 +9,7 @@ import numpy as np
 
 from analysis.figures import plot_frf, plot_psd, plot_sweep
 from analysis.frequency import (
-    STATIONARY_DECAYS,
+    STATIONARY_SHORTFALL,
     Mode,
     Prediction,
     has_prediction,
@@ -34,9 +34,10 @@ def predict_case(case: Case) -> Prediction | None:
     sleeper-passing harmonic apart (docs/model.md §8). The one rule for ``predict``, the
     runner's store and :func:`ensembles.chunks.run_case`. A mode in the excitation band
     with a damping ratio at most :data:`analysis.frequency.UNDAMPED_ZETA` has no stationary
-    variance: no prediction; a mode whose transients outlast the warmup (a third of
-    ``run.warmup``, :func:`analysis.frequency.slow_modes`) gets a warning, the Monte Carlo
-    of the case not being stationary (docs/model.md §8)."""
+    variance: no prediction; a mode whose transients outlast the warmup enough that the
+    Monte Carlo's sigma_P would fall short by more than
+    :data:`analysis.frequency.STATIONARY_SHORTFALL` (:func:`analysis.frequency.slow_modes`)
+    gets a warning (docs/model.md §8)."""
     if (case.psd is None or not has_prediction(case.system) or case.defects
             or _random_supports(case) or _undamped(case) is not None):
         return None
@@ -54,16 +55,18 @@ def _undamped(case: Case) -> Mode | None:
 
 def _warn_slow_modes(case: Case) -> None:
     c = case.system.speed
-    slow = slow_modes(assemble(case.system), case.system.track, case.psd.band,
-                      case.run.warmup)
+    warmup = case.run.warmup
+    slow = slow_modes(assemble(case.system), case.system.track, case.psd.band, warmup,
+                      case.run.distance - warmup)
     if slow:
-        m = min(slow, key=lambda m: m.zeta)
+        m, d = max(slow, key=lambda md: md[1])
         warnings.warn(f"case {case.index}: the mode at {m.frequency:.4g} Hz has damping ratio "
                       f"zeta = {m.zeta:.3g}; its transients decay over c/(zeta omega_n) = "
-                      f"{m.decay_length(c):.4g} m, longer than run.warmup = {case.run.warmup:g} m "
-                      f"/ {STATIONARY_DECAYS:g}: the Monte Carlo is not stationary "
-                      "and its std falls short of the (stationary) predicted std "
-                      "(docs/model.md §8)", stacklevel=3)
+                      f"{m.decay_length(c):.4g} m against run.warmup = {warmup:g} m: the Monte "
+                      f"Carlo is not stationary and its std would fall short of the "
+                      f"(stationary) predicted std by about {d:.0%} (more than "
+                      f"{STATIONARY_SHORTFALL:.0%}; a longer run.warmup cures it, "
+                      "docs/model.md §8)", stacklevel=3)
 
 
 def _random_supports(case: Case) -> bool:

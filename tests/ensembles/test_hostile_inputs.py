@@ -702,16 +702,18 @@ def test_an_undamped_mode_in_the_band_has_no_prediction(tmp_path, capsys, vehicl
 def test_a_lightly_damped_mode_is_predicted_with_a_warning(tmp_path, capsys):
     """c_b = 0 leaves the body modes zeta = 1.7e-3 (through the track's damper): their
     stationary sigma_P, 7389 N, is right (a Monte Carlo with a 10 000 m warmup gives
-    7155 N, 95 % CI 6910-7392 N, docs/model.md §8); the quickstart's 400 m warmup is under
-    three decay lengths (1795 m), so its Monte Carlo falls short (5919 N): a warning says so."""
+    7155 N, 95 % CI 6910-7392 N, docs/model.md §8); the quickstart's 400 m warmup is 0.22
+    decay lengths c/(zeta omega_n) = 1795 m too short: its Monte Carlo falls short (5919 N,
+    -20 %; the warning's estimate -19 %)."""
     text = QUICKSTART.replace('preset = "flat-wagon"', 'preset = "flat-wagon"\nc_b = 0.0')
     case, err = _predict_json(tmp_path, capsys, text)
     assert "no_prediction" not in case
     assert case["wheels"][0]["predicted"]["std"] == pytest.approx(7388.8, rel=1e-4)
     lines = err.strip().splitlines()
     assert len(lines) == 1 and "not stationary" in lines[0] and "1795 m" in lines[0], lines
-    _, err = _predict_json(tmp_path, capsys, text.replace("warmup = 400.0", "warmup = 6000.0")
-                           .replace("distance = 1400.0", "distance = 7000.0"))
+    assert "by about 19%" in lines[0], lines
+    _, err = _predict_json(tmp_path, capsys, text.replace("warmup = 400.0", "warmup = 5000.0")
+                           .replace("distance = 1400.0", "distance = 6000.0"))
     assert "not stationary" not in err
     _, err = _predict_json(tmp_path, capsys, QUICKSTART)  # the shipped one: no warning
     assert "not stationary" not in err
