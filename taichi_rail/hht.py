@@ -119,14 +119,14 @@ class HHTAlpha(Newmark):
         """The HHT-α step on every DOF of a pack (see :meth:`Newmark.taichi_step`, whose
         right-hand side functions and Newton it uses): ``A_eff^-1 accel(y, v, P, t)`` is
         ``effective`` at the start plus ``respond`` to ``P`` there, into ``start``."""
-        ld, put, splat = pk.ld, pk.put, pk.splat
+        ld, put = pk.ld, pk.put
         row = pk.row
-        nw, prescribed = rhs.n_w, rhs.prescribed
+        nw = rhs.n_w
         beta, gamma = self.beta, self.gamma
         w_new, alpha = 1.0 + self.alpha, self.alpha
         _, k_d = self.operator_factors()
         D0, _, P0 = self.newton_layout(nw)
-        solve_newton = self.taichi_newton(ti, pk, rhs)
+        contact_forces = self.taichi_contact(ti, pk, n, rhs)
 
         @ti.func
         def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,
@@ -158,18 +158,7 @@ class HHTAlpha(Newmark):
             rhs.effective(model, ys, vs, p, t_next, xoff, acc, a)
             for i in range(n):
                 put(acc, p, i, w_new * ld(acc, p, i) - alpha * ld(r, p, i))
-            if ti.static(prescribed):
-                for j in range(nw):
-                    put(w, p, P0 + j, splat(model.wheels.static_load[j]))
-            else:
-                for i in range(n):  # the trial state (y is free until the end of the step)
-                    put(y, p, i, ld(ys, p, i) + b_d * ld(acc, p, i))
-                rhs.compressions(model, y, t_next, p, xoff, w, D0)
-                rhs.flexibility(model, t_next, xoff, w, p, c_d)
-                for j in ti.static(range(nw)):
-                    put(w, p, P0 + j, row(P, j))
-                solve_newton(model, w, p)
-            rhs.respond(model, p, t_next, xoff, w, P0, a)
+            contact_forces(model, y, ys, acc, w, p, t_next, xoff, P, b_d, c_d, a)
             for i in range(n):
                 ai = ld(acc, p, i) + w_new * ld(a, p, i)
                 put(a, p, i, ai)

@@ -574,6 +574,39 @@ class Newmark(Integrator):
 
         return solve_newton
 
+    def taichi_contact(self, ti, pk, n, rhs):
+        """``contact_forces(model, y, ys, acc, w, p, t_next, xoff, P, trial, c_d, a)``: the
+        contact forces at ``t_next`` and the accelerations they add, shared by the implicit
+        steps (:meth:`taichi_step`, :mod:`taichi_rail.hht`). The trial state ``y = ys +
+        trial acc`` (``trial`` [s²]) gives the compressions; Newton (:meth:`taichi_newton`)
+        solves the forces through the flexibility scaled by ``c_d`` [s²], from the forces
+        ``P`` [N] of the step's start, into ``w``; then ``a = A_eff^-1 M^-1 B P+`` (``rhs``
+        as :meth:`taichi_step`). Moving forces keep their static loads."""
+        ld, put, splat = pk.ld, pk.put, pk.splat
+        row = pk.row
+        nw, prescribed = rhs.n_w, rhs.prescribed
+        D0, _, P0 = self.newton_layout(nw)
+        solve_newton = self.taichi_newton(ti, pk, rhs)
+
+        @ti.func
+        def contact_forces(model: ti.template(), y: ti.template(), ys: ti.template(),
+                           acc: ti.template(), w: ti.template(), p, t_next, xoff, P, trial,
+                           c_d, a: ti.template()):
+            if ti.static(prescribed):
+                for j in range(nw):
+                    put(w, p, P0 + j, splat(model.wheels.static_load[j]))
+            else:
+                for i in range(n):  # the trial state (y is free until the end of the step)
+                    put(y, p, i, ld(ys, p, i) + trial * ld(acc, p, i))
+                rhs.compressions(model, y, t_next, p, xoff, w, D0)
+                rhs.flexibility(model, t_next, xoff, w, p, c_d)
+                for j in ti.static(range(nw)):
+                    put(w, p, P0 + j, row(P, j))
+                solve_newton(model, w, p)
+            rhs.respond(model, p, t_next, xoff, w, P0, a)
+
+        return contact_forces
+
     def taichi_step(self, ti, pk, n, rhs):
         """Newmark's step on every DOF of a pack (see :meth:`Integrator.taichi_step`).
 
@@ -586,13 +619,10 @@ class Newmark(Integrator):
         out)`` (``A_eff^-1 M^-1 B P`` into ``out``, ``P_j`` read from ``work[p, at + j]``).
         Newton is :meth:`taichi_newton`, shared with the other implicit steps
         (:mod:`taichi_rail.hht`)."""
-        ld, put, splat = pk.ld, pk.put, pk.splat
-        row = pk.row
-        nw, prescribed = rhs.n_w, rhs.prescribed
+        ld, put = pk.ld, pk.put
         beta, gamma = self.beta, self.gamma
         k_v, k_d = self.operator_factors()
-        D0, _, P0 = self.newton_layout(nw)
-        solve_newton = self.taichi_newton(ti, pk, rhs)
+        contact_forces = self.taichi_contact(ti, pk, n, rhs)
 
         @ti.func
         def step(model: ti.template(), state: ti.template(), work: ti.template(), p, s, t,
@@ -613,18 +643,7 @@ class Newmark(Integrator):
                 put(ys, p, i, ld(y, p, i) + dt * ld(v, p, i) + ((0.5 - beta) * dt * dt) * ai)
                 put(vs, p, i, ld(v, p, i) + ((1.0 - gamma) * dt) * ai)
             rhs.effective(model, ys, vs, p, t_next, xoff, acc, a)
-            if ti.static(prescribed):
-                for j in range(nw):
-                    put(w, p, P0 + j, splat(model.wheels.static_load[j]))
-            else:
-                for i in range(n):  # the trial state (y is free until the end of the step)
-                    put(y, p, i, ld(ys, p, i) + c_d * ld(acc, p, i))
-                rhs.compressions(model, y, t_next, p, xoff, w, D0)
-                rhs.flexibility(model, t_next, xoff, w, p, c_d)
-                for j in ti.static(range(nw)):
-                    put(w, p, P0 + j, row(P, j))
-                solve_newton(model, w, p)
-            rhs.respond(model, p, t_next, xoff, w, P0, a)
+            contact_forces(model, y, ys, acc, w, p, t_next, xoff, P, c_d, c_d, a)
             for i in range(n):
                 ai = ld(acc, p, i) + ld(a, p, i)
                 put(a, p, i, ai)
