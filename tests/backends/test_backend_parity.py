@@ -32,7 +32,8 @@ ROOT = Path(__file__).resolve().parents[2]
 FAST = ["wagon-masses-rk4", "loco-rigid-zhai", "coach-masses-newmark"]
 """The cases of the default test run; the beam and the fixed meshes run in the slow suite,
 one case per process pair (lavapipe: about 0.1 s per time step of the fe-discrete default
-mesh, a few minutes per case)."""
+mesh; measured on 2 loaded cores, CPU reference included: the beam 191 s, the flat with RK4
+1080 s, with Newmark 283 s, on the thesis mesh 325 s, the track on the bridge 1280 s)."""
 SLOW = ["bogie-beam-newmark", "flat-fe-rk4", "flat-fe-newmark", "flat-fe-thesis-newmark",
         "bridge-newmark"]
 
