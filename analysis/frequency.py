@@ -368,6 +368,8 @@ def undamped_mode(lin: LinearSystem, track: TrackModel, band: tuple[float, float
                   receptance: str = "infinite") -> Mode | None:
     """The least damped mode in ``band`` [rad/m] if its damping ratio is at most
     :data:`UNDAMPED_ZETA` (no stationary variance: :func:`predict` refuses it), else ``None``."""
+    if lin.prescribed:  # moving forces: no vehicle modes (predict refuses them apart)
+        return None
     modes = system_modes(lin, track, band, receptance=receptance)
     if not modes:
         return None
