@@ -26,11 +26,15 @@ ALWAYS = (
     "tests/taichi_rail/test_interior_flexibility.py::test_kernel_matches_reference_on_the_default_mesh",
     "tests/analysis/test_periodic_passing.py::test_against_the_time_domain_smooth_run[default]",
     "tests/ensembles/test_precision_runs.py::test_f32_within_1e3_of_f64_and_recorded[wagon-masses]",
+    "tests/ensembles/test_runner.py::test_json_and_store_follow_the_contract",
+    "tests/taichi_rail/test_hht.py::test_kernel_matches_reference",
 )
 """Tests never listed: the backend-parity suite, the default ``fe-discrete`` mesh's kernel
 against the numpy reference and its sleeper passing against the time domain (the shipped
-default mesh is checked in every CI run), and one f32 run (an f32 kernel that no longer
-compiles or runs is found in every CI run)."""
+default mesh is checked in every CI run), one f32 run (an f32 kernel that no longer
+compiles or runs is found in every CI run), the JSON and store contract, and the second
+implicit integrator's kernel against its reference (an implicit integrator is one module:
+every CI run shows it)."""
 LINE = re.compile(r"^([0-9.]+)s (setup|call|teardown)\s+(.+?)\s*$")
 
 
@@ -70,8 +74,8 @@ def main() -> None:
               "# `python -m pytest -m slow`. The slowest of a --durations=0 run, listed by\n"
               "# scripts/slow_tests.py until the rest fits "
               f"{args.budget:.0f} s (estimated: {left:.0f} s);\n"
-              "# the backend-parity tests, the default mesh's two checks and one f32 run\n"
-              "# (ALWAYS)\n"
+              "# the backend-parity tests, the default mesh's two checks, one f32 run,\n"
+              "# the JSON contract and HHT's kernel (ALWAYS)\n"
               "# are never listed.\n")
     LIST.write_text(header + "".join(f"{k}\n" for k in sorted(slow)))
     print(f"{len(slow)} tests listed; the rest: {left:.0f} s over {len(times) - len(slow)} tests")
