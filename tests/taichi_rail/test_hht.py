@@ -27,6 +27,7 @@ from taichi_rail.integrators import INTEGRATORS, Newmark, linearised_matrices
 from taichi_rail.records import Records
 from taichi_rail.system import assemble
 from taichi_rail.tracks import RigidTrack
+from tests.exact.free_vibration import free_vibration
 from tests.taichi_rail.test_kernels import TRACKS, _compare, _records, _setup
 
 
@@ -95,29 +96,6 @@ def test_alpha_zero_is_newmark_bit_for_bit():
 
 # --- (b) second order ---
 
-def _free_vibration(integ, dt: float, T: float, advance) -> tuple[np.ndarray, np.ndarray]:
-    """(numerical, exact) displacement deviations (n,) [m] at ``T`` [s] of the linearised
-    loco-2dof on the rigid track released from a displaced state at rest (as
-    tests/taichi_rail/test_newmark.py does for Newmark)."""
-    system = System(vehicle_preset("loco-2dof"), RigidTrack(), HertzContact(linear=True), 40.0)
-    model = build_model(system)
-    M, C, K = linearised_matrices(assemble(system))
-    n = model.n
-    rest = EnsembleState.at_rest(model, np.zeros((1, model.n_w)))
-    e0 = np.array([2e-3, -1e-3])[:n]
-    state = rest.copy()
-    state.y[0] += e0
-    state.force[...] = model.contact_force(model.compression(state.y,
-                                                             np.zeros((1, model.n_w))))
-    steps = round(T / dt)
-    grid = ProfileGrid(np.zeros((1, int(40.0 * T / 0.5) + 16)), 0.5, 2.0)
-    advance(model, integ, state, Records.empty(1, model.n_w), grid, steps=steps, dt=dt)
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    exact = scipy.linalg.expm(A * steps * dt) @ np.concatenate([e0, np.zeros(n)])
-    return state.y[0] - rest.y[0], exact[:n]
-
-
 ORDER_DTS = np.array([2e-4, 1e-4, 5e-5, 2.5e-5])
 """omega dt = 0.17 ... 0.02 for the loco's wheel on its Hertz spring (852 rad/s), over 0.05 s
 (7 periods of it)."""
@@ -133,12 +111,12 @@ def test_second_order_on_a_linear_oscillator():
         integ = HHTAlpha(alpha=alpha)
         errors, scale = [], 0.0
         for dt in ORDER_DTS:
-            y, exact = _free_vibration(integ, dt, 0.05, reference.advance)
+            y, exact = free_vibration(integ, dt, 0.05, reference.advance)
             errors.append(np.max(np.abs(y - exact)))
             scale = max(scale, np.max(np.abs(exact)))
         slope = np.polyfit(np.log(ORDER_DTS), np.log(errors), 1)[0]
         assert slope == pytest.approx(2.0, abs=0.1), (alpha, slope, errors)
-        y_nm, exact = _free_vibration(Newmark(), ORDER_DTS[1], 0.05, reference.advance)
+        y_nm, exact = free_vibration(Newmark(), ORDER_DTS[1], 0.05, reference.advance)
         assert errors[1] > np.max(np.abs(y_nm - exact))
         assert errors[-1] < 3e-3 * scale
 
@@ -233,14 +211,14 @@ def test_kernel_order_and_reference_on_the_oscillator():
     integ = HHTAlpha(alpha=-0.1)
     errors = []
     for dt in ORDER_DTS:
-        y, exact = _free_vibration(integ, dt, 0.05, kernels.advance)
+        y, exact = free_vibration(integ, dt, 0.05, kernels.advance)
         errors.append(np.max(np.abs(y - exact)))
     slope = np.polyfit(np.log(ORDER_DTS), np.log(errors), 1)[0]
     assert slope == pytest.approx(2.0, abs=0.1), (slope, errors)
-    y_ref, _ = _free_vibration(integ, ORDER_DTS[1], 0.05, reference.advance)
-    y_ker, exact = _free_vibration(integ, ORDER_DTS[1], 0.05, kernels.advance)
+    y_ref, _ = free_vibration(integ, ORDER_DTS[1], 0.05, reference.advance)
+    y_ker, exact = free_vibration(integ, ORDER_DTS[1], 0.05, kernels.advance)
     assert np.max(np.abs(y_ker - y_ref)) < 1e-9 * np.max(np.abs(exact))
-    y_nm, _ = _free_vibration(Newmark(), ORDER_DTS[1], 0.05, reference.advance)
+    y_nm, _ = free_vibration(Newmark(), ORDER_DTS[1], 0.05, reference.advance)
     assert np.max(np.abs(y_ker - y_nm)) > 1e-3 * np.max(np.abs(exact))
 
 

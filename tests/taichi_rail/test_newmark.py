@@ -18,17 +18,13 @@ import warnings
 
 import numpy as np
 import pytest
-import scipy.linalg
 
 from ensembles.case_plan import plan_case
 from ensembles.chunks import run_case
 from ensembles.spec import load_campaign
-from taichi_rail import HertzContact, System, kernels, reference, vehicle_preset
-from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
-from taichi_rail.integrators import Newmark, linearised_matrices
-from taichi_rail.records import Records
-from taichi_rail.system import assemble
-from taichi_rail.tracks import RigidTrack
+from taichi_rail import kernels, reference
+from taichi_rail.integrators import Newmark
+from tests.exact.free_vibration import free_vibration
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -36,28 +32,6 @@ def _taichi():
     from taichi_rail import backend
 
     backend.init("cpu")
-
-
-def _free_vibration(dt: float, T: float, advance) -> tuple[np.ndarray, np.ndarray]:
-    """(numerical, exact) displacement deviations (n,) [m] at ``T`` [s] of the linearised
-    loco-2dof on the rigid track released from a displaced state at rest."""
-    system = System(vehicle_preset("loco-2dof"), RigidTrack(), HertzContact(linear=True), 40.0)
-    model = build_model(system)
-    M, C, K = linearised_matrices(assemble(system))
-    n = model.n
-    rest = EnsembleState.at_rest(model, np.zeros((1, model.n_w)))
-    e0 = np.array([2e-3, -1e-3])[:n]
-    state = rest.copy()
-    state.y[0] += e0
-    P0 = model.contact_force(model.compression(state.y, np.zeros((1, model.n_w))))
-    state.force[...] = P0
-    steps = round(T / dt)
-    grid = ProfileGrid(np.zeros((1, int(40.0 * T / 0.5) + 16)), 0.5, 2.0)
-    advance(model, "newmark", state, Records.empty(1, model.n_w), grid, steps=steps, dt=dt)
-    A = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
-    exact = scipy.linalg.expm(A * steps * dt) @ np.concatenate([e0, np.zeros(n)])
-    return state.y[0] - rest.y[0], exact[:n]
 
 
 def test_convergence_order_on_a_linear_oscillator():
@@ -68,12 +42,12 @@ def test_convergence_order_on_a_linear_oscillator():
     dts = np.array([2e-4, 1e-4, 5e-5, 2.5e-5])
     errors = []
     for dt in dts:
-        y, exact = _free_vibration(dt, 0.05, kernels.advance)
+        y, exact = free_vibration("newmark", dt, 0.05, kernels.advance)
         errors.append(np.max(np.abs(y - exact)))
     slope = np.polyfit(np.log(dts), np.log(errors), 1)[0]
     assert slope == pytest.approx(2.0, abs=0.1), (slope, errors)
-    y_ref, _ = _free_vibration(dts[1], 0.05, reference.advance)
-    y_ker, exact = _free_vibration(dts[1], 0.05, kernels.advance)
+    y_ref, _ = free_vibration("newmark", dts[1], 0.05, reference.advance)
+    y_ker, exact = free_vibration("newmark", dts[1], 0.05, kernels.advance)
     assert np.max(np.abs(y_ker - y_ref)) < 1e-9 * np.max(np.abs(exact))
 
 
