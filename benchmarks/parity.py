@@ -53,6 +53,15 @@ CASES: dict[str, tuple[str, dict]] = {
         "run.warmup": 1.0, "run.distance": 2.0, "track.elements_per_bay": 2,
         "track.interior_flexibility": False}),
     "bridge-newmark": ("ch7_track_on_bridge.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
+    # more wheels than the kernel unrolls: on Vulkan the forces and wheel positions live in
+    # a buffer (taichi_rail.kernels.wheel_rows); the class 181's four wheels with RK4 (its
+    # forces at every stage), and the 20 wheels of ch7_case_study's train on the bridge with
+    # the implicit step (lavapipe: 28 s; with the forces in registers it had not compiled
+    # in an hour)
+    "loco4-masses-rk4": ("quickstart.toml", {"vehicle.preset": "class-181",
+                                             "run.integrator": "rk4",
+                                             "run.distance": 60.0, "run.warmup": 20.0}),
+    "train-bridge-newmark": ("ch7_case_study.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
 }
 """The parity cases (tests/backends/test_backend_parity.py)."""
 
@@ -69,7 +78,6 @@ CAMPAIGN_CASES: dict[str, tuple[str, dict]] = {
     "ch6-long-window": ("ch6_long_run_window.toml", {"run.warmup": 2.0, "run.distance": 4.0,
                                                     "defect.position": 24.0}),
     "ch6-random": ("ch6_random_profile.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
-    "ch7-case-study": ("ch7_case_study.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
     "ch7-impact": ("ch7_impact_factors.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
     "hslm-a1": ("hslm_a1_bridge.toml", {"run.warmup": 1.0, "run.distance": 3.0}),
     "measured": ("measured_profile.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
@@ -166,6 +174,9 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--pack", type=int, help="realisations per lane (TAICHI_RAIL_PACK)")
     r.add_argument("--pool", action="store_true",
                    help="the model's constant arrays in pools, as on Vulkan (TAICHI_RAIL_POOL)")
+    r.add_argument("--rows-buffer", action="store_true",
+                   help="the contact forces and wheel positions in a buffer wherever the "
+                        "wheel loops run at run time, as on Vulkan (TAICHI_RAIL_WHEEL_ROWS)")
     r.add_argument("--out", required=True, type=Path)
     r.add_argument("--campaigns", action="store_true",
                    help=f"also every other shipped campaign, reduced: {list(CAMPAIGN_CASES)}")
@@ -179,6 +190,8 @@ def main(argv: list[str] | None = None) -> int:
             os.environ["TAICHI_RAIL_PACK"] = str(args.pack)
         if args.pool:
             os.environ["TAICHI_RAIL_POOL"] = "1"
+        if args.rows_buffer:
+            os.environ["TAICHI_RAIL_WHEEL_ROWS"] = "buffer"
         names = args.cases or list(CASES)
         if args.campaigns:
             names += [n for n in CAMPAIGN_CASES if n not in names]

@@ -144,6 +144,11 @@ POOL_VARIABLE = "TAICHI_RAIL_POOL"
 """Environment variable that, set to ``1``, pools the model's constant arrays on every
 backend (:func:`pool_constants`)."""
 
+ROWS_VARIABLE = "TAICHI_RAIL_WHEEL_ROWS"
+"""Environment variable that, set to ``buffer``, keeps the kernels' contact forces and wheel
+positions in a buffer on every backend wherever the wheel loops run at run time
+(:func:`wheel_rows_in_buffer`)."""
+
 GPU_ARCHS = ("cuda", "vulkan")
 """Taichi architectures on which a thread runs one realisation (lane pack 1)."""
 
@@ -269,6 +274,17 @@ def pool_constants() -> bool:
     if os.environ.get(POOL_VARIABLE, "").strip() == "1":
         return True
     return ensure().storage_buffers is not None
+
+
+def wheel_rows_in_buffer(n_w: int) -> bool:
+    """Whether the kernel for ``n_w`` wheels keeps its contact forces and wheel positions in
+    a buffer, not registers (:mod:`taichi_rail.kernels.wheel_rows`): on SPIR-V (Vulkan)
+    with more wheels than the kernel unrolls, or there on every backend with
+    ``TAICHI_RAIL_WHEEL_ROWS=buffer`` (the tests run the CPU so, the layout of Vulkan)."""
+    from .kernels.wheel_rows import in_buffer
+
+    forced = os.environ.get(ROWS_VARIABLE, "").strip() == "buffer"
+    return in_buffer(forced or ensure().spirv, n_w)
 
 
 def ensure() -> BackendSettings:

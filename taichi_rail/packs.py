@@ -201,6 +201,13 @@ def poly_cos(ti: Any, fp: Any = None) -> Any:
     return cos_of
 
 
+def _in_buffer(M: Any) -> bool:
+    """Whether ``M`` is a kernel's buffered force rows, not a register matrix."""
+    from .kernels.wheel_rows import ForceRows
+
+    return isinstance(M, ForceRows)
+
+
 def pack_functions(ti: Any, L: int, spirv: bool = False, fp: Any = None) -> SimpleNamespace:
     """The Taichi types and functions the kernel and the track hooks use on packs of ``L``.
 
@@ -210,7 +217,9 @@ def pack_functions(ti: Any, L: int, spirv: bool = False, fp: Any = None) -> Simp
     there (plain, not atomic: a lane owns its pack); ``ld4``/``put4`` the same at
     ``u[p, j, q]``; ``row(M, i)`` row ``i`` of a register matrix ``M`` (rows: DOFs or wheels,
     columns: the pack; ``i`` compile-time), ``row_at(M, i)`` the same for a run-time ``i``
-    and ``set_row(M, i, x)`` / ``set_row_at`` (run-time ``i``); ``splat(x)`` a scalar on
+    and ``set_row(M, i, x)`` / ``set_row_at`` (run-time ``i``), ``row``, ``row_at`` and
+    ``set_row_at`` also of the rows a SPIR-V kernel keeps in a buffer
+    (:class:`taichi_rail.kernels.wheel_rows.ForceRows`); ``splat(x)`` a scalar on
     every realisation;
     ``vsqrt``/``vcos`` element-wise; ``spirv``: ``vcos`` by :func:`poly_cos` in f64 (for
     Vulkan, which has no f64 ``cos``; the CPU and CUDA, and f32 everywhere, keep the
@@ -245,18 +254,29 @@ def pack_functions(ti: Any, L: int, spirv: bool = False, fp: Any = None) -> Simp
     def put4(u: ti.template(), p, j, q, x):
         u[p, j, q] = x
 
+    # rows of a register matrix, or of the forces a SPIR-V kernel keeps in a buffer
+    # (taichi_rail.kernels.wheel_rows.ForceRows: its array and pack), chosen at compile time
     @ti.func
     def row(M, i: ti.template()):
-        return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
+        if ti.static(_in_buffer(M)):
+            return ld(M.array, M.p, i)
+        else:
+            return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
 
     @ti.func
     def row_at(M, i):
-        return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
+        if ti.static(_in_buffer(M)):
+            return ld(M.array, M.p, i)
+        else:
+            return ti.Vector([M[i, l] for l in ti.static(lanes)], dt=f64)
 
     @ti.func
     def set_row_at(M: ti.template(), i, x):
-        for l in ti.static(lanes):
-            M[i, l] = x[l]
+        if ti.static(_in_buffer(M)):
+            put(M.array, M.p, i, x)
+        else:
+            for l in ti.static(lanes):
+                M[i, l] = x[l]
 
     @ti.func
     def set_row(M: ti.template(), i: ti.template(), x):

@@ -17,10 +17,19 @@ import numpy as np
 COUNT, SUM, SUMSQ, MAX, MIN, LOSS, UPCROSS, ABOVE, RAIL_MAX = range(9)
 """Columns of ``stats``: number of recorded steps; sum [N] and sum of squares [N²] of
 ``P - P_s``; max and min of ``P`` [N]; time with ``P <= 0`` [s]; up-crossings of
-``P_s + level``; whether the last recorded sample was above that level (1/0, -1 before the
-first sample: internal state of the up-crossing count); max of the rail displacement under
+``P_s + level`` (with the hysteresis :data:`UPCROSS_HYSTERESIS`); whether the force was
+last above that level or below it by the hysteresis (1/0, -1 before either: internal state
+of the up-crossing count); max of the rail displacement under
 the wheel [m] (downward positive, from the unloaded state; 0 on a rigid track)."""
 N_STATS = 9
+UPCROSS_HYSTERESIS = 1e-9
+"""The hysteresis of the up-crossing count [-], a fraction of the wheel's static load: a
+sample counts as below the level once ``P - P_s <= level - UPCROSS_HYSTERESIS P_s``, and
+between the two it keeps the previous state. Without it, round-off about a constant
+force counted up-crossings: the coaches of ch7_case_study, on a smooth rigid approach
+(sigma_P 5e-11 N of 1.2e5 N), counted up to 17 in 3 m, and another backend a different
+number. 1e-9 of P_s (1e-4 N for a wagon) is above round-off (1e-16 per operation,
+1e-12 after 10^4 steps) and below any force fluctuation the model resolves."""
 RECORD_FOREVER = 2**31 - 1
 """``record_to`` of a run recorded to its end (the largest step index of the kernels)."""
 
@@ -85,8 +94,10 @@ class Records:
             s[..., MAX] = np.maximum(s[..., MAX], P)
             s[..., MIN] = np.minimum(s[..., MIN], P)
             s[..., LOSS] += np.where(P <= 0.0, dt, 0.0)
-            above = np.where(dP > self.level, 1.0, 0.0)
-            s[..., UPCROSS] += np.where((above == 1.0) & (s[..., ABOVE] == 0.0), 1.0, 0.0)
+            was = s[..., ABOVE]
+            below = dP <= self.level - UPCROSS_HYSTERESIS * np.abs(static)
+            above = np.where(dP > self.level, 1.0, np.where(below, 0.0, was))
+            s[..., UPCROSS] += np.where((above == 1.0) & (was == 0.0), 1.0, 0.0)
             s[..., ABOVE] = above
         if self.history.shape[0] and step % self.every == 0:
             k = step // self.every - 1

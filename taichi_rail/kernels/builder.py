@@ -28,7 +28,18 @@ import numpy as np
 from ..contact import SERIES_ITERATIONS
 from ..integrators import Integrator, get_integrator
 from ..packs import check_pack, pack_functions
-from ..records import ABOVE, COUNT, LOSS, MAX, MIN, RAIL_MAX, SUM, SUMSQ, UPCROSS
+from ..records import (
+    ABOVE,
+    COUNT,
+    LOSS,
+    MAX,
+    MIN,
+    RAIL_MAX,
+    SUM,
+    SUMSQ,
+    UPCROSS,
+    UPCROSS_HYSTERESIS,
+)
 from ..time_domain_model import TimeDomainModel
 from .cast import KernelArrays
 from .contract import (
@@ -46,6 +57,7 @@ from .contract import (
 from .loop_limit import completed_function
 from .origin import launch_steps, rebase
 from .pool import MODEL_GROUPS, POOLED_KINDS, PoolLayout
+from .wheel_rows import ForceRows, WheelPositions
 
 
 class EnsembleKernel:
@@ -181,6 +193,7 @@ class KernelModel(NamedTuple):
     inv_dx: Any
     c_H: Any
     implicit: Any = None
+    forces: Any = None  # the pack's ForceRows where the kernel keeps its forces in a buffer
 
 
 _KERNELS: dict[KernelShape, EnsembleKernel] = {}
@@ -201,6 +214,9 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
     any_flat = shape.flats
     new_flats = shape.new_flats
     unroll = hook.unroll_contact and nw <= UNROLL_WHEELS
+    # forces and positions in a buffer, not registers (SPIR-V with run-time wheel loops:
+    # taichi_rail.kernels.wheel_rows)
+    buffered = shape.rows_in_buffer
     pattern_kc, pattern_w = shape.pattern_kc, shape.pattern_w
     if not pattern_kc:  # no pattern given: dense
         pattern_kc = tuple(tuple(range(nv)) for _ in range(nv))
@@ -276,12 +292,30 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         return ti.select(x >= 0.0, ti.select(sm < fc[j, 0], dip, 0.0), 0.0)
 
     @ti.func
-    def contact(model: ti.template(), u: ti.template(), t, p, xoff):
+    def register_contact(model: ti.template(), u: ti.template(), t, p, xoff):
         # the contact forces (wheel, pack) of the state u at time t (the scalars are copied
         # here, outside the wheel loop, as the kernel has always done: where they are
         # loaded decides fast-math's grouping, hence the last bits)
         return contact_forces(u, t, p, model.wheels, model.excitation, model.track, model.x0,
                               model.speed, model.inv_dx, model.c_H, xoff)
+
+    @ti.func
+    def buffered_contact(model: ti.template(), u: ti.template(), t, p, xoff):
+        # the same forces into the pack's rows of the force buffer (model.forces)
+        for j in range(nw):
+            set_row_at(model.forces, j, contact_force(
+                u, t, p, j, model.wheels, model.excitation, model.track, model.x0,
+                model.speed, model.inv_dx, model.c_H, xoff))
+
+    @ti.func
+    def contact(model: ti.template(), u: ti.template(), t, p, xoff):
+        # the contact forces of the state u at time t: the register matrix, or (buffered)
+        # the force rows, written
+        if ti.static(buffered):
+            buffered_contact(model, u, t, p, xoff)
+            return model.forces
+        else:
+            return register_contact(model, u, t, p, xoff)
 
     @ti.func
     def contact_forces(u: ti.template(), t, p, wheels: ti.template(),
@@ -359,11 +393,28 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         return d
 
     @ti.func
+    def start_forces(force: ti.template(), p, forces: ti.template()):
+        # the forces at a launch's start: the register matrix loaded from ``force`` (the
+        # state's array), or the buffered rows ``forces`` themselves
+        if ti.static(buffered):
+            return forces
+        else:
+            P = ti.Matrix.zero(f64, nw, L)
+            for j in ti.static(range(nw)):
+                set_row(P, j, ld(force, p, j))
+            return P
+
+    @ti.func
     def positions(t, c, wx: ti.template(), xoff):
-        xs = ti.Vector.zero(f64, nw)
-        for j in ti.static(range(nw)):
-            xs[j] = c * t + wx[j] - xoff
-        return xs
+        # the wheels' positions [m] on the mesh at time t: the register vector, or
+        # (buffered) evaluated where read
+        if ti.static(buffered):
+            return WheelPositions(t, c, wx, xoff)
+        else:
+            xs = ti.Vector.zero(f64, nw)
+            for j in ti.static(range(nw)):
+                xs[j] = c * t + wx[j] - xoff
+            return xs
 
     @ti.func
     def vehicle_accel(u: ti.template(), ud: ti.template(), p, P, vehicle: ti.template(),
@@ -425,8 +476,10 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
         put4(stats, p, j, MAX, ti.max(ld4(stats, p, j, MAX), Pj))
         put4(stats, p, j, MIN, ti.min(ld4(stats, p, j, MIN), Pj))
         put4(stats, p, j, LOSS, ld4(stats, p, j, LOSS) + ti.select(Pj <= 0.0, dt, 0.0))
-        above = ti.select(dP > level, 1.0, 0.0)
+        # above the level, below it by the hysteresis, or (between) as before (records)
         was = ld4(stats, p, j, ABOVE)
+        above = ti.select(dP > level, 1.0,
+                          ti.select(dP <= level - UPCROSS_HYSTERESIS * ti.abs(ps[j]), 0.0, was))
         put4(stats, p, j, UPCROSS, ld4(stats, p, j, UPCROSS)
              + ti.select(above == 1.0, ti.select(was == 0.0, 1.0, 0.0), 0.0))
         put4(stats, p, j, ABOVE, above)
@@ -470,12 +523,12 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
             for p in range(state.y.shape[0]):
                 case = ti.static(KernelModel(group(model, "vehicle"), group(model, "wheels"),
                                              group(model, "track"), group(model, "excitation"),
-                                             x0, speed, inv_dx, c_H, group(model, "implicit")))
+                                             x0, speed, inv_dx, c_H, group(model, "implicit"),
+                                             ForceRows(state.force, p) if buffered else None))
                 # every DOF of the pack lives in the pack-layout arrays (vector loads and
                 # stores, L1-resident); the contact forces in a register matrix (wheel, pack)
-                P = ti.Matrix.zero(f64, nw, L)
-                for j in ti.static(range(nw)):
-                    set_row(P, j, ld(state.force, p, j))
+                # or, buffered, in the pack's rows of state.force
+                P = start_forces(state.force, p, case.forces)
                 ran = 0
                 for k in range(count):
                     s = first + k
@@ -486,7 +539,10 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                         shift(state.y, state.v, state.a_prev, p, case.track)
                     xoff = ti.cast(kw, f64) * wbay
                     integrator_step(case, state, work, p, s, t, t_next, dt, P, xoff)
-                    P = contact(case, state.y, t_next, p, xoff)
+                    if ti.static(buffered):
+                        contact(case, state.y, t_next, p, xoff)
+                    else:
+                        P = contact(case, state.y, t_next, p, xoff)
                     if s + 1 >= record_from and s + 1 < record_to:
                         record_wheels(P, state.y, records.stats, p, t_next, speed, dt, level,
                                       case.wheels.static_load, case.wheels.x, xoff, case.track)
@@ -501,8 +557,9 @@ def build(shape: KernelShape, hook: TrackHook) -> EnsembleKernel:
                                     keep_history(records.history, P, p * L + l, kh_idx, l)
                     if ti.static(settings.loop_limit):
                         ran = ran + 1
-                for j in ti.static(range(nw)):
-                    put(state.force, p, j, row(P, j))
+                if ti.static(not buffered):
+                    for j in ti.static(range(nw)):
+                        put(state.force, p, j, row(P, j))
                 put(records.track, p, hook.n_ts, splat(completed(count, ran)))
 
         return kernel
@@ -650,7 +707,8 @@ def kernel_for(model: TimeDomainModel, integrator: str | Integrator,
                         pattern_kc=_pattern((np.asarray(model.A_K) != 0)
                                             | (np.asarray(model.A_C) != 0)),
                         pattern_w=_pattern(np.asarray(model.W) != 0), pack=pack,
-                        pooled=backend.pool_constants())
+                        pooled=backend.pool_constants(),
+                        rows_in_buffer=backend.wheel_rows_in_buffer(model.n_w))
     if shape not in _KERNELS:
         _KERNELS[shape] = build(shape, hook)
     return _KERNELS[shape], hook

@@ -345,7 +345,9 @@ class KernelShape:
     pattern_kc, pattern_w: per vehicle DOF, the columns where ``A_K`` or ``A_C`` is nonzero
     and the wheels where ``W`` is (empty: dense). pack: realisations per lane
     (:mod:`taichi_rail.packs`). pooled: whether the model's constant arrays travel in two
-    pools (:func:`taichi_rail.backend.pool_constants`).
+    pools (:func:`taichi_rail.backend.pool_constants`). rows_in_buffer: whether the
+    contact forces and wheel positions live in a buffer, not registers
+    (:func:`taichi_rail.backend.wheel_rows_in_buffer`).
     """
 
     n_v: int
@@ -360,6 +362,7 @@ class KernelShape:
     pack: int = 1
     new_flats: bool = False
     pooled: bool = False
+    rows_in_buffer: bool = False
 
 
 UNROLL_WHEELS = 2

@@ -1,8 +1,9 @@
 """Backend parity: small campaigns on every backend this machine has, per realisation
 against the CPU (``benchmarks/parity.py``), each backend in a fresh process.
 
-Backends: the CPU with lane pack 1 (the layout of CUDA and Vulkan) and the model's constant
-arrays pooled (Vulkan's arguments, :mod:`taichi_rail.kernels.pool`) always; Vulkan where a
+Backends: the CPU with lane pack 1 (the layout of CUDA and Vulkan), the model's constant
+arrays pooled (Vulkan's arguments, :mod:`taichi_rail.kernels.pool`) and the forces of more
+than two wheels in a buffer (Vulkan's, :mod:`taichi_rail.kernels.wheel_rows`) always; Vulkan where a
 Vulkan device with f64 exists (lavapipe in CI: ``.ci/run`` installs ``mesa-vulkan-drivers``);
 CUDA where ``nvidia-smi`` is found. Without a device those tests skip, saying why.
 
@@ -35,7 +36,7 @@ one case per process pair (lavapipe: about 0.1 s per time step of the fe-discret
 mesh; measured on 2 loaded cores, CPU reference included: the beam 191 s, the flat with RK4
 1080 s, with Newmark 283 s, on the thesis mesh 325 s, the track on the bridge 1280 s)."""
 SLOW = ["bogie-beam-newmark", "flat-fe-rk4", "flat-fe-newmark", "flat-fe-thesis-newmark",
-        "bridge-newmark"]
+        "bridge-newmark", "loco4-masses-rk4", "train-bridge-newmark"]
 
 
 def _vulkan_reason() -> str | None:
@@ -49,7 +50,7 @@ def _vulkan_reason() -> str | None:
 
 
 BACKENDS = {
-    "cpu-pack1-pooled": (["--arch", "cpu", "--pack", "1", "--pool"], None),
+    "cpu-pack1-pooled": (["--arch", "cpu", "--pack", "1", "--pool", "--rows-buffer"], None),
     "vulkan": (["--arch", "vulkan"], _vulkan_reason()),
     "cuda": (["--arch", "cuda"], None if devices.cuda_available() else "no CUDA device"),
 }

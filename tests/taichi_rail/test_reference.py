@@ -8,7 +8,18 @@ import pytest
 from taichi_rail import HertzContact, System, vehicle_preset
 from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model, catmull_rom
 from taichi_rail.contact import static_compression
-from taichi_rail.records import ABOVE, COUNT, LOSS, MAX, MIN, SUM, SUMSQ, UPCROSS, Records
+from taichi_rail.records import (
+    ABOVE,
+    COUNT,
+    LOSS,
+    MAX,
+    MIN,
+    SUM,
+    SUMSQ,
+    UPCROSS,
+    UPCROSS_HYSTERESIS,
+    Records,
+)
 from taichi_rail.reference import advance
 from taichi_rail.tracks import DiscreteMassTrack, RigidTrack
 from taichi_rail.vehicles import GRAVITY
@@ -64,6 +75,19 @@ def test_records_update_counts_crossings_and_loss():
     # recorded dP: 0, 2, -10, 2, 1.5, 0.5 -> above 1: F T F T T F -> up-crossings 2
     assert st[UPCROSS] == 2 and st[ABOVE] == 0
     np.testing.assert_array_equal(rec.history[0, :, 0], [10.0, 0.0, 11.5])
+
+
+def test_upcrossings_do_not_count_round_off_about_the_level():
+    """The hysteresis of UPCROSS_HYSTERESIS P_s (1e-4 N here): a force jittering by 1e-11 N
+    about the level adds no up-crossing; one that falls 1 N below and rises again does."""
+    rec = Records.empty(1, 1, level=0.0)
+    static = np.array([1e5])
+    jitter = [1e5 + 1e-11, 1e5 - 1e-11] * 20
+    seq = [1e5 - 1.0, *jitter, 1e5 - 1.0, 1e5 + 1.0, *jitter]
+    for step, p in enumerate(seq, start=1):
+        rec.update(step, np.array([[p]]), static, dt=0.1)
+    assert rec.stats[0, 0, UPCROSS] == 2
+    assert UPCROSS_HYSTERESIS * static[0] > 1e3 * 1e-11  # the band is far above the jitter
 
 
 def test_reference_rigid_smooth_track_is_still():
