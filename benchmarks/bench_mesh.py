@@ -93,9 +93,9 @@ def mesh_flops_per_step(model, hook) -> int:
 
 def _setup(problem: str, R: int, steps: int, seed: int):
     from ensembles.case_plan import plan_case
-    from ensembles.chunks import initial_state
     from ensembles.sampling import ProfileSampler
     from ensembles.spec import load_campaign
+    from taichi_rail.realisation_inputs import initial_state
 
     system, warmup = mesh_system(problem)
     track = system.track.model

@@ -254,9 +254,8 @@ def setup_seconds(case, plan, seed: int, n: int) -> float:
     """Seconds per realisation of the set-up :func:`ensembles.chunks.run_case` times as
     ``sampling`` (profiles, defect inputs, static start), at the case's full travel, on
     ``n`` realisations."""
-    from ensembles.case_plan import realisation_inputs
-    from ensembles.chunks import initial_state
     from ensembles.sampling import ProfileSampler
+    from taichi_rail import realisation_inputs
 
     model = plan.model
     sampler = ProfileSampler.for_case(case.psd, case.irregularity.terms, model.wheel_x,
@@ -264,9 +263,10 @@ def setup_seconds(case, plan, seed: int, n: int) -> float:
                                       case.irregularity.generator)
     t0 = time.perf_counter()
     profiles = sampler.sample(seed, case.index, range(n))
-    profiles, support = realisation_inputs(plan, case, seed, range(n), profiles,
-                                           case.ensemble.size)
-    initial_state(model, profiles, support)
+    profiles, support = realisation_inputs.draw(
+        plan, case.system.track, seed, case.index, range(n), profiles, case.ensemble.size,
+        case.run.warmup, case.run.distance)
+    realisation_inputs.initial_state(model, profiles, support)
     return (time.perf_counter() - t0) / n
 
 

@@ -73,7 +73,7 @@ CAMPAIGN_CASES: dict[str, tuple[str, dict]] = {
     "ch4-wagon": ("ch4_wagon_coupling.toml", {"run.distance": 120.0, "run.warmup": 40.0}),
     "ch6-ballast": ("ch6_ballast_stiffness.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
     "ch6-dipped-joint": ("ch6_dipped_joint.toml", {"run.warmup": 1.0, "run.distance": 2.0,
-                                                   "defect.position": 17.0}),
+                                                   "defect.position": 18.3}),
     "ch6-hung-sleeper": ("ch6_hung_sleeper.toml", {"run.warmup": 1.0, "run.distance": 2.0}),
     "ch6-long-window": ("ch6_long_run_window.toml", {"run.warmup": 2.0, "run.distance": 4.0,
                                                     "defect.position": 24.0}),

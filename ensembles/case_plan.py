@@ -1,5 +1,5 @@
 """From a campaign case to what the integrators run: the model, the time step, the recording
-window, the per-realisation defect inputs and the track outputs.
+window and the origins of the per-realisation defect inputs.
 
 Co-moving tracks (rigid, discrete-masses, beam-fd) keep their step rules (docs/campaign.md,
 "run"): the profile starts under the wheels, statistics from ``run.warmup`` to
@@ -22,7 +22,8 @@ of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only 
   and the wheels must stay on the rail (``run.warmup`` and ``run.distance`` are checked):
   beyond its free ends the rigid ground is a step of the loaded rail's deflection.
 * Defects, drawn per realisation from ``default_rng([seed, case, realisation,
-  DEFECT_STREAM])`` (a stream of their own, so adding a defect never changes a profile). On
+  DEFECT_STREAM])`` (a stream of their own, so adding a defect never changes a profile;
+  the draws are :mod:`taichi_rail.realisation_inputs`', from this plan's origins). On
   ``fe-discrete``:
 
   - ``wheel-flat``: the first impact (the flat's first contact, ``s = 0``) falls ``phase``
@@ -46,7 +47,8 @@ of its track, :class:`taichi_rail.tracks.base.TrackModel`, and this module only 
   positions (the support factors move with the window, :func:`support_layout`).
 * ``fe-discrete`` random supports (``pad_cov``, ``ballast_cov``, ``support_correlation``,
   ``hung_probability``; docs/model.md §6): drawn per realisation from
-  ``default_rng([seed, case, realisation, SUPPORT_STREAM])``; a fixed ``start_offset`` moves
+  ``default_rng([seed, case, realisation, SUPPORT_STREAM])``
+  (:mod:`taichi_rail.realisation_inputs`); a fixed ``start_offset`` moves
   ``x_lead0`` (:meth:`~taichi_rail.tracks.fe_discrete.FEDiscreteTrack.start_position`),
   ``"uniform"`` puts each realisation's offset in the support array's last column (the
   kernel moves that realisation's wheels; dipped joints stay on the track).
@@ -70,14 +72,7 @@ from typing import Any
 import numpy as np
 
 from taichi_rail import fixed_mesh_model
-from taichi_rail.co_moving_model import ProfileGrid, build_model, catmull_rom
-from taichi_rail.defects import (
-    FLAT_COLUMNS,
-    DippedJoint,
-    flat_row,
-    grid_phase,
-    sample_phase,
-)
+from taichi_rail.co_moving_model import build_model
 from taichi_rail.errors import ModelError
 from taichi_rail.integrators import (
     DEFAULT_SAFETY,
@@ -90,19 +85,8 @@ from taichi_rail.records import RECORD_FOREVER
 from taichi_rail.system import LinearSystem, assemble, wheel_positions
 from taichi_rail.tracks import TRACK_MODELS
 
-from .case import Case, Defects, JointSpec
+from .case import Case, Defects
 from .step_rule import DT_MAX, StepChoice, accuracy_dt, defect_dt
-
-DEFECT_STREAM = 7919
-"""Fourth entry of the defect generator's seed sequence ``[seed, case, realisation, 7919]``."""
-
-SUPPORT_STREAM = 104729
-"""Fourth entry of the random supports' seed sequence ``[seed, case, realisation, 104729]``
-(``fe-discrete`` support variability, :class:`taichi_rail.support_field.SupportVariability`):
-a stream of its own, so switching random supports on never changes a profile or a defect."""
-
-JOINT_GRID = 0.02
-"""Largest profile grid step [m] when a dipped joint is added (15 points per 0.3 m ramp)."""
 
 CRITICAL_FRACTION = 0.9
 """A case at or above this fraction of its track's critical speed is warned about."""
@@ -368,178 +352,7 @@ def _time_step(case: Case, model, lin: LinearSystem | None) -> tuple[float, Step
     return dt, choice
 
 
-def _phase(mode: float | str, r: int, size: int, bay: float, rng: np.random.Generator) -> float:
-    if mode == "uniform":
-        return float(sample_phase(rng, bay))
-    if mode == "grid":
-        return grid_phase(bay, r, size)
-    return float(mode)
-
-
-def _joint_position(plan: CasePlan, track, spec: JointSpec, r: int, size: int,
-                    rng: np.random.Generator) -> float:
-    """A dipped joint's apex [m] in realisation ``r``: the given number, or ``"uniform"`` /
-    ``"grid"`` in the bay after ``plan.joint_origin`` (tracks with sleepers) or in
-    ``plan.joint_stretch`` shrunk by the half length at each end (tracks without)."""
-    if isinstance(spec.position, float):
-        return spec.position
-    if plan.joint_stretch is None:
-        return plan.joint_origin + _phase(spec.position, r, size, track.bay, rng)
-    lo = plan.joint_stretch[0] + spec.half_length
-    hi = plan.joint_stretch[1] - spec.half_length
-    if spec.position == "uniform":
-        return float(rng.uniform(lo, hi))
-    return lo + (hi - lo) * r / size
-
-
-def realisation_inputs(plan: CasePlan, case: Case, seed: int, realisations: range,
-                       profiles: ProfileGrid, size: int
-                       ) -> tuple[ProfileGrid, np.ndarray | None]:
-    """The chunk's profile grid with the defects added (wheel flats, dipped joints) and its
-    ballast factors (R, n_s) (``None`` without hung sleepers); ``size`` is the case's number
-    of realisations (for ``"grid"`` phases)."""
-    d = plan.defects
-    layout = plan.model.supports
-    if not d and layout is None:
-        return profiles, None
-    track = case.system.track
-    model = plan.model
-    R = len(realisations)
-    rngs = [np.random.default_rng([int(seed), int(case.index), int(r), DEFECT_STREAM])
-            for r in realisations]
-    flat_phase = flat_shape = None
-    if d.flats:
-        flat_phase = np.zeros((R, model.n_w))
-        flat_shape = np.zeros((model.n_w, FLAT_COLUMNS))
-        for spec in d.flats:
-            f = spec.flat
-            if f.wheel >= model.n_w:
-                raise ModelError("defect.wheel", f.wheel, f"a wheel index < {model.n_w}")
-            flat_shape[f.wheel] = flat_row(f)
-            x_wheel0 = plan.x_lead0 + model.wheel_x[f.wheel]
-            period, _ = track.flat_phase_range(f)
-            for i, r in enumerate(realisations):
-                off = _phase(spec.phase, r, size, period, rngs[i])
-                flat_phase[i, f.wheel] = plan.flat_origin + off - x_wheel0
-    values, dx, x0 = profiles.values, profiles.dx, profiles.x0
-    if d.joints:
-        dxf = min(dx, JOINT_GRID)
-        span = float(-np.min(model.wheel_x))
-        x0f = 2.0 * dxf + span
-        travel = (profiles.values.shape[1] - 1) * dx - x0
-        nf = int(math.floor((x0f + travel) / dxf)) + 1
-        Xf = np.arange(nf) * dxf  # new profile coordinates
-        old = Xf - x0f + x0
-        values = catmull_rom(values, np.broadcast_to(old / dx, (R, nf)))
-        mesh_x = Xf - x0f + plan.x_lead0
-        starts = _start_offsets(track, layout, seed, case.index, realisations)
-        for spec in d.joints:
-            for i, r in enumerate(realisations):
-                pos = _joint_position(plan, track, spec, r, size, rngs[i])
-                # the joint stays on the track: a realisation that starts further along
-                # meets it that much sooner in its profile grid
-                values[i] += DippedJoint(pos, spec.slope, spec.half_length).xi(
-                    mesh_x + starts[i])
-        dx, x0 = dxf, x0f
-    support = None
-    if d.hung:  # fe-discrete only
-        n_seq = track.n_sleepers if layout is None else layout.sequence
-        bay = track.bay
-        lo, hi = track.recorded_stretch(model.wheel_x, plan.x_lead0, case.run.warmup,
-                                        case.run.distance)
-        sx = bay * (0.5 + np.arange(n_seq))
-        inside = np.flatnonzero((sx >= lo) & (sx <= hi))
-        support = np.ones((R, n_seq))
-        for h in d.hung:
-            for i in range(R):
-                drawn = h.draw(rngs[i], n_seq, int(inside[0]), int(inside[-1]))
-                bad = [s for s in drawn.sleepers if s >= n_seq]
-                if bad:
-                    raise ModelError("defect.sleepers", list(drawn.sleepers),
-                                     f"sleeper indices < {n_seq} (the sleepers the run meets)")
-                support[i, list(drawn.sleepers)] = 0.0
-    if layout is not None:
-        support = _random_supports(track, layout, seed, case.index, realisations, support)
-    grid = ProfileGrid(np.ascontiguousarray(values), dx, x0, flat_phase, flat_shape)
-    return grid, support
-
-
-def _start_offsets(track, layout, seed: int, case_index: int, realisations: range
-                   ) -> np.ndarray:
-    """Each realisation's start offset (R,) [m] drawn per realisation (the support array's
-    last column, :func:`_random_supports`), zeros without."""
-    if layout is None or not layout.offsets:
-        return np.zeros(len(realisations))
-    return _random_supports(track, layout, seed, case_index, realisations, None)[:, -1]
-
-
-def _random_supports(track, layout: fixed_mesh_model.SupportLayout, seed: int, case_index: int,
-                     realisations: range, hung: np.ndarray | None) -> np.ndarray:
-    """The support array (R, layout.width) of a chunk: per realisation the ballast and pad
-    factors of :meth:`~taichi_rail.support_field.SupportVariability.draw` from its own
-    stream ``[seed, case, realisation, SUPPORT_STREAM]``, the hung-sleeper defects'
-    factors ``hung`` (R, sequence) (or ``None``) multiplied into the ballast, and with
-    ``layout.offsets`` the start offset [m] in the last column."""
-    var = track.support_variability
-    q = layout.sequence
-    out = np.ones((len(realisations), layout.width))
-    for i, r in enumerate(realisations):
-        rng = np.random.default_rng([int(seed), int(case_index), int(r), SUPPORT_STREAM])
-        ballast, pad, offset = var.draw(rng, q, track.bay)
-        out[i, :q] = ballast if hung is None else ballast * hung[i]
-        if layout.pads:
-            out[i, q:2 * q] = pad
-        if layout.offsets:
-            out[i, -1] = offset
-    return out
-
-
 TRACK_OUTPUTS: dict[str, tuple[str, ...]] = {
     name: cls.OUTPUTS for name, cls in TRACK_MODELS.items() if cls.OUTPUTS}
 """The per-realisation outputs per track model (``TrackModel.OUTPUTS``; the store creates
 their arrays up front, so each chunk's checksum covers a fixed set)."""
-
-
-def _rail_max(plan, summaries, track_stats):
-    rail = summaries.get("rail_max")
-    if rail is None:
-        return None
-    return np.max(rail, axis=1) if rail.size else np.zeros(rail.shape[0])
-
-
-def _probe(k: int, reference: int | None = None):
-    def value(plan, summaries, track_stats):
-        v = track_stats[:, fixed_mesh_model.N_TRACK_STATS_BASE + k]
-        return v if reference is None else v / plan.static_max[reference]
-    return value
-
-
-def _column(k: int):
-    return lambda plan, summaries, track_stats: track_stats[:, k]
-
-
-OUTPUT_VALUES = {
-    "rail_displacement_max": _rail_max,
-    "pad_force_max": _column(fixed_mesh_model.PAD_MAX),
-    "ballast_force_max": _column(fixed_mesh_model.BALLAST_MAX),
-    "rail_moment_max": _column(fixed_mesh_model.RAIL_MOMENT_MAX),
-    "bridge_deflection_max": _probe(0),
-    "bridge_moment_max": _probe(1),
-    "impact_factor": _probe(0, 0),
-    "impact_factor_moment": _probe(1, 1),
-}
-"""How each output name is computed from the per-realisation summaries (R, n_w) and the
-track statistics (R, n_track_stats): the largest rail displacement under any wheel, a
-support or rail-moment column, a probe's maximum (the bridge's mid-span deflection and
-moment, probes 0 and 1), or a probe over the static maximum of the same loads."""
-
-
-def track_outputs(plan: CasePlan, summaries: dict[str, np.ndarray],
-                  track_stats: np.ndarray) -> dict[str, np.ndarray]:
-    """The per-realisation outputs (R,) the track declares (``plan.outputs``)."""
-    out: dict[str, np.ndarray] = {}
-    for name in plan.outputs:
-        value = OUTPUT_VALUES[name](plan, summaries, track_stats)
-        if value is not None:
-            out[name] = value
-    return out

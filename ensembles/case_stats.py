@@ -20,7 +20,7 @@ Each entry of ``outputs`` also has ``mean_ci95``, the normal 95 % interval on it
 (:func:`mean_ci95`; an added key), e.g. of the maximum pad force over random supports.
 
 Per case, ``outputs``: the peak contact force over the wheels (``contact_force_peak`` [N])
-and the track model's per-realisation outputs (:func:`ensembles.case_plan.track_outputs`),
+and the track model's per-realisation outputs (:func:`taichi_rail.track_outputs.track_outputs`),
 each as mean, quantiles, max and standard deviation. Everything is computed from a
 :class:`~ensembles.chunks.CaseResult`, which a run reads back from its store
 (:func:`result_from_store`), so a resumed run gives what an uninterrupted one does.

@@ -3,8 +3,9 @@
 This is the unit of work of a campaign run, the same in this process
 (:func:`ensembles.runner.run_campaign`) and on a Dask worker
 (:func:`ensembles.cluster.run_chunk_task`). A chunk draws its profiles
-(:mod:`ensembles.sampling`) and its defect inputs (:func:`ensembles.case_plan.
-realisation_inputs`), starts from static equilibrium (:func:`initial_state`) and is advanced
+(:mod:`ensembles.sampling`) and its defect inputs (:func:`taichi_rail.realisation_inputs.
+draw`), starts from static equilibrium (:func:`taichi_rail.realisation_inputs.
+initial_state`) and is advanced
 by the Taichi kernel in segments (for progress; segments do not change results). Its
 per-realisation, per-wheel summaries form a :class:`CaseResult`; the statistics over
 realisations are :mod:`ensembles.case_stats`.
@@ -15,7 +16,8 @@ peak force stiffened the Hertz springs (``k_H ∝ P^(1/3)``) beyond the factor u
 step is inside the damped stability bound (:func:`ensembles.case_plan.hertz_limit`: with
 ``dt = "auto"``, half the bound, that is beyond 100 P_s; a user ``dt`` near the bound is
 caught here even when loss of contact keeps the force from running away); it is counted in
-``unstable``, stored with its flag and excluded from every statistic.
+``unstable`` (:func:`taichi_rail.records.unstable_realisations`), stored with its flag and
+excluded from every statistic.
 
 The case's :class:`~ensembles.case_plan.CasePlan` (model, time step, recording window,
 stability bound) depends on the case only: a caller running several chunks of a case plans
@@ -33,27 +35,17 @@ from typing import Any
 
 import numpy as np
 
-from taichi_rail import kernels
-from taichi_rail.co_moving_model import EnsembleState, ProfileGrid
+from taichi_rail import kernels, realisation_inputs
 from taichi_rail.integrators import get_integrator
-from taichi_rail.records import COUNT, MAX, MIN, N_STATS, SUMSQ, Records, per_realisation
-from taichi_rail.time_domain_model import TimeDomainModel
+from taichi_rail.records import N_STATS, Records, per_realisation, unstable_realisations
+from taichi_rail.track_outputs import track_outputs
 
 from .case import Case
-from .case_plan import CasePlan, plan_case, realisation_inputs, track_outputs
+from .case_plan import CasePlan, plan_case
 from .prediction import predict_case
 from .progress import Progress
 from .sampling import sampler_for_case
 from .sleeper_passing import smooth_twin_rms, wants_smooth_twin
-
-RUNAWAY = 100.0
-"""A realisation whose |P - P_s| exceeds RUNAWAY x P_s is flagged unstable."""
-
-RUNAWAY_DISPLACEMENT = 1.0
-"""A realisation with any displacement beyond this [m, rad] at the end of its run is flagged
-unstable: no vertical railway displacement or rotation comes near it, and it is where a
-step whose Newton did not converge sends the state (the forces
-:data:`taichi_rail.integrators.NOT_CONVERGED_FORCE`)."""
 
 SEGMENTS = 20
 """Kernel calls per chunk (at least 1000 steps each): the progress granularity."""
@@ -98,7 +90,7 @@ class CaseResult:
     predicted: per-wheel ``predicted`` mappings or ``None``. timing: seconds per phase.
     outputs: per-realisation scalars the track model records (the campaign ``outputs``
         names, e.g. ``rail_displacement_max`` [m] on ``beam-fd``), each (R,); see
-        :func:`ensembles.case_plan.track_outputs`.
+        :func:`taichi_rail.track_outputs.track_outputs`.
     smooth_rms: RMS of ``P - P_s`` [N] per wheel of the case's smooth twin (the time
         domain's sleeper passing, :mod:`ensembles.sleeper_passing`) or ``None``.
     """
@@ -123,25 +115,6 @@ def time_step(case: Case) -> float:
     """The case's time step [s]: ``stable_dt`` for ``"auto"``, else the checked user value
     (:func:`ensembles.case_plan.plan_case`)."""
     return plan_case(case).dt
-
-
-def _flag_unstable(state: EnsembleState, records: Records, static: np.ndarray,
-                   hertz_limit: float) -> np.ndarray:
-    """(R,) bool: non-finite state or sums, a force beyond RUNAWAY x P_s, or a peak force
-    beyond ``P_s hertz_limit³``, where the stiffened Hertz springs put ``dt`` outside the
-    stability bound (module doc)."""
-    s = records.stats
-    bad = ~np.all(np.isfinite(state.y), axis=1) | ~np.all(np.isfinite(state.v), axis=1)
-    with np.errstate(invalid="ignore"):
-        bad |= np.any(np.abs(state.y) > RUNAWAY_DISPLACEMENT, axis=1)
-    bad |= ~np.all(np.isfinite(s[..., SUMSQ]), axis=1)
-    with np.errstate(invalid="ignore"):
-        recorded = s[..., COUNT] > 0
-        swing = np.maximum(np.abs(s[..., MAX] - static), np.abs(s[..., MIN] - static))
-        runaway = recorded & ((swing > RUNAWAY * static)
-                              | (s[..., SUMSQ] > (RUNAWAY * static) ** 2 * s[..., COUNT])
-                              | (s[..., MAX] > hertz_limit ** 3 * static))
-    return bad | np.any(runaway, axis=1)
 
 
 def run_case(case: Case, seed: int, *, size: int | None = None, progress: Progress | None = None,
@@ -182,6 +155,20 @@ def run_case(case: Case, seed: int, *, size: int | None = None, progress: Progre
                       f"{case.psd.name!r}: each realisation's own sample variance is biased "
                       "low (the pooled mean square about the static load is not)",
                       stacklevel=2)
+    # what the case says besides its realisations, before they run: the prediction and the
+    # smooth twin (planning first, then the per-realisation work below, which is the
+    # solver's: taichi_rail.realisation_inputs, the kernel, taichi_rail.records)
+    predicted = None
+    if realisations is None:
+        with timer("prediction"):
+            pred = predict_case(case)
+            predicted = None if pred is None else [w.to_json() for w in pred.wheels]
+    smooth_rms = None
+    if wants_smooth_twin(case, predicted):
+        with timer("prediction"):
+            smooth_rms = smooth_twin_rms(case, plan, seed, run_case)
+    static = model.static_loads.copy()
+    history_time = (np.arange(n_hist) + 1) * every * dt
     nw = model.n_w
     first, last = (0, size) if realisations is None else (realisations.start, realisations.stop)
     stats = np.zeros((last - first, nw, N_STATS))
@@ -194,9 +181,10 @@ def run_case(case: Case, seed: int, *, size: int | None = None, progress: Progre
         stop = min(last, start + chunk)
         with timer("sampling"):
             profiles = sampler.sample(seed, case.index, range(start, stop))
-            profiles, support = realisation_inputs(plan, case, seed, range(start, stop),
-                                                   profiles, size)
-            state = initial_state(model, profiles, support)
+            profiles, support = realisation_inputs.draw(
+                plan, case.system.track, seed, case.index, range(start, stop), profiles,
+                size, case.run.warmup, case.run.distance)
+            state = realisation_inputs.initial_state(model, profiles, support)
         records = Records.empty(stop - start, nw, histories=max(0, histories - start),
                                 n_hist=n_hist, every=every, level=level,
                                 record_from=record_from, n_track=plan.n_track_stats,
@@ -210,35 +198,16 @@ def run_case(case: Case, seed: int, *, size: int | None = None, progress: Progre
                     progress(case.index, done, steps * (last - first))
         stats[start - first:stop - first] = records.stats
         track_stats[start - first:stop - first] = records.track
-        unstable[start - first:stop - first] = _flag_unstable(
-            state, records, model.static_loads, plan.hertz_limit)
+        unstable[start - first:stop - first] = unstable_realisations(
+            state.y, state.v, records.stats, static, plan.hertz_limit)
         if records.history.shape[0]:
             history[start - first:start - first + records.history.shape[0]] = records.history
-    predicted = None
-    if realisations is None:
-        with timer("prediction"):
-            pred = predict_case(case)
-            predicted = None if pred is None else [w.to_json() for w in pred.wheels]
-    smooth_rms = None
-    if wants_smooth_twin(case, predicted):
-        with timer("prediction"):
-            smooth_rms = smooth_twin_rms(case, plan, seed, run_case)
-    return CaseResult(index=case.index, sweep=dict(case.sweep), static=model.static_loads.copy(),
+    summaries = per_realisation(stats)
+    return CaseResult(index=case.index, sweep=dict(case.sweep), static=static,
                       dt=dt, speed=c, steps=steps,
-                      summaries=per_realisation(stats), unstable=unstable, history=history,
-                      history_time=(np.arange(n_hist) + 1) * every * dt,
-                      predicted=predicted, timing=dict(timer.seconds),
-                      outputs=track_outputs(plan, per_realisation(stats), track_stats),
+                      summaries=summaries, unstable=unstable, history=history,
+                      history_time=history_time, predicted=predicted,
+                      timing=dict(timer.seconds),
+                      outputs=track_outputs(plan.outputs, plan.static_max, summaries,
+                                            track_stats),
                       smooth_rms=smooth_rms)
-
-
-def initial_state(model: TimeDomainModel, profiles: ProfileGrid,
-                  support: np.ndarray | None = None) -> EnsembleState:
-    """Static equilibrium of every realisation of a chunk (either kind of model,
-    :meth:`~taichi_rail.time_domain_model.TimeDomainModel.initial_state`) for its profile
-    grid (irregularity and wheel flats under the wheels at t = 0) and ballast factors
-    ``support`` (R, n_s) of a fixed-mesh track."""
-    R, nw = profiles.values.shape[0], model.n_w
-    X0 = np.broadcast_to(profiles.x0 + model.wheel_x, (R, nw)).copy()
-    xi0 = profiles.at(X0) + profiles.flat_depth(0.0)
-    return model.initial_state(xi0, support)

@@ -4,8 +4,8 @@ Realisation ``r`` of case ``c`` in a campaign with seed ``s`` draws everything f
 ``numpy.random.default_rng([s, c, r])`` (a SeedSequence over the entropy list), so its
 inputs do not depend on the chunk it runs in, the thread count, the backend or the
 scheduler. This stream draws the irregularity phases (docs/model.md §3); defects draw from a stream
-of their own, ``[s, c, r, 7919]`` (:data:`ensembles.case_plan.DEFECT_STREAM`), so adding a
-defect never changes a profile.
+of their own, ``[s, c, r, 7919]`` (:data:`taichi_rail.realisation_inputs.DEFECT_STREAM`),
+so adding a defect never changes a profile.
 
 Profiles are evaluated on a uniform grid: ``irregularity.generator = "fft"`` (the default)
 by :meth:`TrigSeries.evaluate_grid`, one inverse FFT per realisation; ``"trig"`` by the

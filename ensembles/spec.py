@@ -529,16 +529,16 @@ def _run(raw: dict) -> tuple[float, RunSettings]:
     if integrator not in INTEGRATORS and integrator != "auto":
         raise CampaignError("run.integrator", integrator,
                             f"'auto' or one of {list(INTEGRATORS)}")
-    try:
-        precision = check_precision("run.precision", run_t.get("precision", PRECISIONS[0]))
-    except ModelError as exc:
-        raise CampaignError(exc.key, exc.value, exc.allowed) from None
     dt = run_t.get("dt", "auto")
     if isinstance(dt, str):
         if dt != "auto":
             raise CampaignError("run.dt", dt, "'auto' or a time step > 0 [s]")
     else:
         dt = float(_in_range("run.dt", dt))
+    try:
+        precision = check_precision("run.precision", run_t.get("precision", PRECISIONS[0]))
+    except ModelError as exc:
+        raise CampaignError(exc.key, exc.value, exc.allowed) from None
     return speed, RunSettings(distance, warmup, integrator, dt, precision)
 
 

@@ -202,10 +202,10 @@ def poly_cos(ti: Any, fp: Any = None) -> Any:
 
 
 def _in_buffer(M: Any) -> bool:
-    """Whether ``M`` is a kernel's buffered force rows, not a register matrix."""
-    from .kernels.wheel_rows import ForceRows
-
-    return isinstance(M, ForceRows)
+    """Whether ``M`` is a kernel's buffered force rows
+    (:class:`taichi_rail.kernels.wheel_rows.ForceRows`, which says so), not a register
+    matrix."""
+    return bool(getattr(M, "rows_in_buffer", False))
 
 
 def pack_functions(ti: Any, L: int, spirv: bool = False, fp: Any = None) -> SimpleNamespace:

@@ -30,6 +30,14 @@ force counted up-crossings: the coaches of ch7_case_study, on a smooth rigid app
 (sigma_P 5e-11 N of 1.2e5 N), counted up to 17 in 3 m, and another backend a different
 number. 1e-9 of P_s (1e-4 N for a wagon) is above round-off (1e-16 per operation,
 1e-12 after 10^4 steps) and below any force fluctuation the model resolves."""
+RUNAWAY = 100.0
+"""A realisation whose |P - P_s| exceeds RUNAWAY x P_s is flagged unstable."""
+
+RUNAWAY_DISPLACEMENT = 1.0
+"""A realisation with any displacement beyond this [m, rad] at the end of its run is flagged
+unstable: no vertical railway displacement or rotation comes near it, and it is where a
+step whose Newton did not converge sends the state (the forces
+:data:`taichi_rail.integrators.NOT_CONVERGED_FORCE`)."""
 RECORD_FOREVER = 2**31 - 1
 """``record_to`` of a run recorded to its end (the largest step index of the kernels)."""
 
@@ -122,3 +130,25 @@ def per_realisation(stats: np.ndarray) -> dict[str, np.ndarray]:
             "max": stats[..., MAX], "min": stats[..., MIN],
             "loss_of_contact_time": stats[..., LOSS], "upcrossings": stats[..., UPCROSS],
             "count": n, "rail_max": np.where(n > 0, stats[..., RAIL_MAX], np.nan)}
+
+
+def unstable_realisations(y: np.ndarray, v: np.ndarray, stats: np.ndarray,
+                          static: np.ndarray, hertz_limit: float) -> np.ndarray:
+    """(R,) bool: which realisations are unstable (:mod:`ensembles.chunks` says why each
+    rule): a non-finite final state (``y``, ``v``: (R, n) [m, m/s]) or sum of squares, a
+    displacement beyond :data:`RUNAWAY_DISPLACEMENT`, a force beyond ``RUNAWAY x P_s``
+    (``static``: P_s (n_w,) [N]; ``stats`` as :class:`Records`), or a peak force beyond
+    ``P_s hertz_limit³``, where the stiffened Hertz springs put ``dt`` outside the stability
+    bound (:func:`ensembles.case_plan.hertz_limit`)."""
+    s = stats
+    bad = ~np.all(np.isfinite(y), axis=1) | ~np.all(np.isfinite(v), axis=1)
+    with np.errstate(invalid="ignore"):
+        bad |= np.any(np.abs(y) > RUNAWAY_DISPLACEMENT, axis=1)
+    bad |= ~np.all(np.isfinite(s[..., SUMSQ]), axis=1)
+    with np.errstate(invalid="ignore"):
+        recorded = s[..., COUNT] > 0
+        swing = np.maximum(np.abs(s[..., MAX] - static), np.abs(s[..., MIN] - static))
+        runaway = recorded & ((swing > RUNAWAY * static)
+                              | (s[..., SUMSQ] > (RUNAWAY * static) ** 2 * s[..., COUNT])
+                              | (s[..., MAX] > hertz_limit ** 3 * static))
+    return bad | np.any(runaway, axis=1)

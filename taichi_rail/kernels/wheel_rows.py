@@ -55,6 +55,7 @@ class ForceRows:
     """
 
     _data_oriented = True  # Taichi passes it through assignments and calls as it is
+    rows_in_buffer = True  # what taichi_rail.packs' row functions dispatch on
 
     def __init__(self, array: Any, p: Any) -> None:
         self.array, self.p = array, p

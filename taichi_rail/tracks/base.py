@@ -136,7 +136,7 @@ class TrackModel(ABC):
     Either kind names the defects it runs (:attr:`DEFECTS`) and places them
     (:meth:`defect_sites`, :meth:`flat_phase_range`; the defaults are those of a track
     without sleepers). :attr:`OUTPUTS` names the per-realisation outputs a case records on
-    the track (their values come from ``ensembles.case_plan.track_outputs``). Nothing outside
+    the track (their values come from ``taichi_rail.track_outputs.track_outputs``). Nothing outside
     ``taichi_rail.tracks`` branches on the track type: a new track is one module here,
     registered in :data:`taichi_rail.tracks.TRACK_MODELS`.
     """

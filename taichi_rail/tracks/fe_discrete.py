@@ -963,7 +963,7 @@ class FEDiscreteTrack(TrackModel):
         """:class:`ModelError` for a listed hung sleeper (``defect.sleepers``) more than
         :attr:`HUNG_REACH_BAYS` bays from the sleepers passed while recording (the
         recording window of a fixed mesh; the wheels' track positions with the moving
-        window, as the drawn ones, :func:`ensembles.case_plan.realisation_inputs`)."""
+        window, as the drawn ones, :func:`taichi_rail.realisation_inputs.draw`)."""
         lo, hi = self.recorded_stretch(wheel_x, x_lead0, warmup, distance)
         reach = self.HUNG_REACH_BAYS * self.bay
         for h in hung:

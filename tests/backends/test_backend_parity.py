@@ -119,12 +119,17 @@ def test_every_parity_case_is_a_campaign():
 
 def test_every_shipped_campaign_has_a_reduced_case():
     """``python -m benchmarks.parity run --campaigns`` covers every shipped campaign, each
-    reduced to one case of two realisations that loads."""
+    reduced to one case of two realisations that loads and plans (a reduction the checks
+    refuse, such as a dipped joint over a wheel's start, fails here, not minutes into a
+    lavapipe run)."""
     import ensembles as tr
     from benchmarks.parity import CAMPAIGN_CASES, CAMPAIGNS, reduced
+    from ensembles.case_plan import plan_case
 
     files = {file for file, _ in (*CASES.values(), *CAMPAIGN_CASES.values())}
     assert files == {p.name for p in CAMPAIGNS.glob("*.toml")}
-    for name in CAMPAIGN_CASES:
+    for name in {**CASES, **CAMPAIGN_CASES}:
         d = reduced(name)
-        assert len(tr.load_campaign(d).cases) == 1 and d["ensemble"]["size"] == 2
+        cases = tr.load_campaign(d).cases
+        assert len(cases) == 1 and d["ensemble"]["size"] == 2
+        plan_case(cases[0])
