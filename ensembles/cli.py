@@ -50,7 +50,7 @@ def cmd_presets(args) -> int:
     from .presets import catalogue, format_catalogue
 
     cat = catalogue()
-    print(_dump(cat) if args.json else format_catalogue(cat))
+    _say(_dump(cat) if args.json else format_catalogue(cat))
     return 0
 
 
@@ -59,7 +59,7 @@ def cmd_predict(args) -> int:
     from .prediction import format_prediction
 
     result = predict_result(load_campaign(Path(args.campaign)), args.out)
-    print(_dump(result) if args.json else format_prediction(result))
+    _say(_dump(result) if args.json else format_prediction(result))
     return 0
 
 
@@ -68,19 +68,24 @@ def cmd_validate(args) -> int:
 
     rows = run_checks(quick=args.quick)
     if args.json:
-        print(_dump({"checks": [r.to_json() for r in rows], "passed": all_passed(rows)}))
+        _say(_dump({"checks": [r.to_json() for r in rows], "passed": all_passed(rows)}))
     else:
-        print(format_rows(rows))
+        _say(format_rows(rows))
     return 0 if all_passed(rows) else 1
 
 
 def cmd_run(args) -> int:
     from .api import load_campaign, run_result
+    from .spec import RANGES
     from .store import default_store_name
 
     campaign = load_campaign(Path(args.campaign))
-    if args.size is not None and args.size < 1:
-        raise ModelError("--size", args.size, "an integer >= 1")
+    lo, hi, _ = RANGES["ensemble.size"]
+    if args.size is not None and not lo <= args.size <= hi:
+        raise ModelError("--size", args.size, f"an integer in [{lo}, {hi}] (the range of "
+                         "ensemble.size)")
+    if args.out is not None and not args.out.strip():
+        raise ModelError("--out", args.out, "a store path (leave --out out for NAME.zarr)")
     cores = os.cpu_count() or 1
     if args.threads is not None and not 1 <= args.threads <= 4 * cores:
         raise ModelError("--threads", args.threads,
@@ -91,18 +96,18 @@ def cmd_run(args) -> int:
                         progress=progress, resume=args.resume, scheduler=args.scheduler,
                         allow_large=args.allow_large, precision=args.precision)
     if args.json:
-        print(_dump(result))
+        _say(_dump(result))
     else:
         from .runner import format_result
 
-        print(format_result(result))
+        _say(format_result(result))
     return 0
 
 
 def cmd_report(args) -> int:
     from .api import report
 
-    print(report(args.store, args.out, unverified=args.unverified))
+    _say(report(args.store, args.out, unverified=args.unverified))
     return 0
 
 
@@ -111,7 +116,7 @@ def cmd_profile(args) -> int:
 
     result, text = profile_command(Path(args.file), Path(args.out) if args.out else None,
                                    args.segment)
-    print(_dump(result) if args.json else text)
+    _say(_dump(result) if args.json else text)
     return 0
 
 
@@ -239,9 +244,26 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 2
         except OSError as exc:
             where = f" {exc.filename!r}" if exc.filename else ""
-            print(f"taichi-rail: error: cannot write or read{where}: "
+            print(f"taichi-rail: error: cannot write or read{_one_line(where)}: "
                   f"{exc.strerror or type(exc).__name__}", file=sys.stderr)
             return 2
+        except KeyboardInterrupt:
+            # a run's finished chunks are in its store (each written whole, then flagged):
+            # --resume continues from them
+            print("taichi-rail: interrupted (a run continues with --resume)", file=sys.stderr)
+            return INTERRUPTED
+
+
+INTERRUPTED = 130
+"""Exit code after Ctrl-C (128 + SIGINT, the shell's convention)."""
+
+
+def _say(text: str) -> None:
+    """Print ``text`` (a table, a report, JSON) with every control character of each line
+    shown escaped: names from a campaign file (a case's sweep values, the campaign's name)
+    reach the terminal, and an ESC, a BEL or a right-to-left override must not act there,
+    nor a line break forge a line."""
+    print("\n".join(_one_line(line, limit=None) for line in str(text).split("\n")))
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
@@ -249,10 +271,11 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
     print(f"taichi-rail: warning: {_one_line(str(message))}", file=file or sys.stderr)
 
 
-def _one_line(text: str, limit: int = 2000) -> str:
-    """``text`` on one line, control characters shown escaped, at most ``limit`` chars."""
+def _one_line(text: str, limit: int | None = 2000) -> str:
+    """``text`` on one line, control characters shown escaped, at most ``limit`` chars
+    (``None``: no limit)."""
     flat = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text.replace("\n", " "))
-    return flat if len(flat) <= limit else flat[:limit] + " ..."
+    return flat if limit is None or len(flat) <= limit else flat[:limit] + " ..."
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -37,7 +37,6 @@ against the Poisson estimate ``1 - exp(-nu+(a) L)``; outputs' quantiles; unstabl
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from pathlib import Path
@@ -131,7 +130,8 @@ def write_report(path: str | Path, out: str | Path, *, unverified: bool = False)
              f"Created with arch `{attrs.get('arch')}`, precision "
              f"`{attrs.get('precision', 'f64')}`, threads "
              f"{'default' if attrs.get('threads') in (None, -1) else attrs.get('threads')}, "
-             f"scheduler `{attrs.get('scheduler')}`; {len(json.loads(attrs.get('runs', '[]')))}"
+             f"scheduler `{attrs.get('scheduler')}`; "
+             f"{len(store.json_attr(attrs, 'runs', [], path, list))}"
              f" run(s) (create + resumes); store chunk {attrs.get('chunk')} realisations.", ""]
     if not verified:
         lines += ["**UNVERIFIED store**: it has no digests over its small arrays and "

@@ -27,6 +27,7 @@ from taichi_rail.contact import CONTACT_MODELS, DEFAULT_C_H, HertzContact
 from taichi_rail.defects import DippedJoint, HungSleepers, WheelFlat
 from taichi_rail.errors import ModelError
 from taichi_rail.excitation import CLASSED_PSDS, PSD_NAMES, TrackPSD, make_psd
+from taichi_rail.files import read_regular
 from taichi_rail.integrators import INTEGRATORS as INTEGRATOR_CLASSES
 from taichi_rail.precision import PRECISIONS, check_precision, f32_refusal
 from taichi_rail.system import System, wheel_positions
@@ -152,8 +153,7 @@ def _parse_toml(source: str | Path) -> tuple[str, dict]:
                                     and source.endswith(".toml")):
         path = Path(source)
         try:
-            with path.open("rb") as f:
-                data = f.read(CAMPAIGN_MAX_BYTES + 1)  # bounded: /dev/zero is a "file" too
+            data = read_regular(path, CAMPAIGN_MAX_BYTES)  # bounded, and never a FIFO
         except OSError as exc:
             raise CampaignError("campaign file", str(path),
                                 f"a readable file ({exc.strerror})") from None
@@ -779,6 +779,9 @@ def load_campaign(source: str | Path, base: str | Path | None = None) -> Campaig
     name = camp.get("name")
     if not name:
         raise CampaignError("campaign.name", name, "a non-empty string")
+    if not name.isprintable():  # it is printed in every table and report, and on figures
+        raise CampaignError("campaign.name", name, "a name without control characters "
+                            "(line breaks, escape codes, direction overrides)")
     seed = camp.get("seed", 0)
     if seed < 0:
         raise CampaignError("campaign.seed", seed, "an integer >= 0")

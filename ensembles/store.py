@@ -345,6 +345,25 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
     return final
 
 
+def json_attr(attrs: Mapping[str, Any], name: str, default: Any, path: str | Path,
+              kind: type = dict) -> Any:
+    """The attribute ``name`` of a store's root group, decoded from the JSON this version
+    writes (``default`` where absent; ``kind``: the type it must decode to). A
+    :class:`StoreError` naming the store and the attribute where it is not such JSON (edited
+    by hand, or damaged), never a ``JSONDecodeError``."""
+    if name not in attrs:
+        return default
+    try:
+        value = json.loads(str(attrs[name]) or json.dumps(default))
+    except (json.JSONDecodeError, RecursionError):
+        value = None
+    if not isinstance(value, kind):
+        raise StoreError(f"store {str(path)!r}: its attribute {name!r} is not the JSON "
+                         f"{kind.__name__} this version writes (edited or damaged); run "
+                         "into a new --out")
+    return value
+
+
 def _json_int(v) -> int:
     return -1 if v is None else int(v)
 
@@ -410,7 +429,7 @@ def check_measured_files(path: str | Path, attrs: Mapping[str, Any], campaign) -
     """Raise :class:`StoreError` if a measured level file (``irregularity.file``) of the
     campaign is not the one the store was created with (its SHA-256 differs, or the file is
     another one): the realisations already stored rode the old profile."""
-    stored = json.loads(str(attrs.get("measured_files", "{}")) or "{}")
+    stored = json_attr(attrs, "measured_files", {}, path)
     now = _measured_files(campaign)
     for name in sorted(set(stored) | set(now)):
         if stored.get(name) != now.get(name):
@@ -453,12 +472,12 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
             warnings.warn(f"store {str(path)!r}: chunk {k} of case {case_pos} is damaged "
                           f"({why}): recomputing it", stacklevel=2)
             group["chunks/done"][case_pos, k] = 0
-        runs = json.loads(group.attrs.get("runs", "[]"))
+        runs = json_attr(group.attrs, "runs", [], path, list)
         new = {"runs": json.dumps(runs + [_run_entry("resume", provenance)])}
         if digest_format(group) >= DIGEST_FORMAT:
             # the run log and its digest in one write of the group's metadata (one key,
             # renamed into place): a kill leaves both old or both new
-            digests = json.loads(group.attrs["store_digest"])
+            digests = json_attr(group.attrs, "store_digest", {}, path)
             digests["attrs/runs"] = _item_digest("attrs/runs", new["runs"])
             new["store_digest"] = json.dumps(digests)
         group.update_attributes(new)
@@ -603,7 +622,7 @@ def store_digests(group, path: Path | None = None) -> dict[str, str]:
     ``store_arrays`` attribute (read back from the store)."""
     out = {f"attrs/{k}": _item_digest(f"attrs/{k}", v) for k, v in group.attrs.items()
            if k != "store_digest"}
-    for name in json.loads(str(group.attrs.get("store_arrays", "[]"))):
+    for name in json_attr(group.attrs, "store_arrays", [], path or "store", list):
         out[f"arrays/{name}"] = _item_digest(f"arrays/{name}",
                                              _read_array(group, name, path))
     return out
@@ -636,8 +655,8 @@ def check_store_digest(path: str | Path) -> None:
         raise StoreError(f"store {str(path)!r}: array 'chunks/digest' is missing (removed "
                          f"or damaged) in a store of digest_format {fmt}; it cannot be "
                          "verified, run into a new --out")
-    listed = set(json.loads(str(group.attrs["chunk_arrays"]))) | set(
-        json.loads(str(group.attrs["store_arrays"])))
+    listed = set(json_attr(group.attrs, "chunk_arrays", [], path, list)) | set(
+        json_attr(group.attrs, "store_arrays", [], path, list))
     for name in sorted(set(group.array_keys()) - listed):
         # every array is created with the store; one added later is read by nothing that
         # was checked (an output array added by hand would be reported)
@@ -675,7 +694,7 @@ def chunk_digest(group, case_pos: int, k: int, fmt: int = DIGEST_FORMAT) -> np.n
     if fmt >= 2:
         h.update(f"taichi-rail chunk case_pos={case_pos} chunk={k} realisations={lo}:{hi}"
                  "\n".encode())
-    for name in json.loads(group.attrs["chunk_arrays"]):
+    for name in json_attr(group.attrs, "chunk_arrays", [], "store", list):
         array = group[name]
         if name == "chunks/seconds":
             region = array[case_pos, k]
@@ -837,8 +856,8 @@ def read_case(path: str | Path, case_pos: int) -> dict[str, Any]:
     outputs = {k: v for k, v in outputs.items() if not (v.size and np.all(np.isnan(v)))}
     secs = read("chunks/seconds", case_pos, slice(0, K))
     timing = {p: float(np.sum(secs[done, i])) for i, p in enumerate(PHASES)}
-    predicted = json.loads(attrs["predicted"]).get(str(index))
-    smooth_rms = json.loads(attrs.get("smooth_rms", "{}")).get(str(index))
+    predicted = json_attr(attrs, "predicted", {}, path).get(str(index))
+    smooth_rms = json_attr(attrs, "smooth_rms", {}, path).get(str(index))
     return {"index": index, "sweep": _case_sweep(path, case_pos), "static": static[:nw],
             "dt": float(read("dt", case_pos)), "speed": float(read("speed", case_pos)),
             "steps": int(read("steps", case_pos)), "size": size, "summaries": summaries,

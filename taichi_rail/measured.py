@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ModelError
+from .files import read_regular
 
 KEY = "irregularity.file"
 """The campaign key every error of a level file names."""
@@ -171,9 +172,11 @@ def parse_level_text(text: str, path: str) -> tuple[np.ndarray, np.ndarray, np.n
             if header_allowed:
                 header_allowed = False
                 continue
-            bad = next(c for c, v in zip(cells, values, strict=True) if v is None)
+            # the cell's position, never its text: the file may not be a level file at all
+            # (a path typed wrong, or aimed at a file that is not the user's to show)
+            bad = next(i for i, v in enumerate(values, start=1) if v is None)
             raise _refuse(path, number, f"two numbers per line, distance [m] and level [m] "
-                          f"(cell {bad[:40]!r} is not a number; only the first line may be "
+                          f"(cell {bad} is not a number; only the first line may be "
                           "a header)")
         header_allowed = False
         if len(values) != 2:
@@ -207,8 +210,7 @@ def read_level_file(path: str | Path) -> MeasuredProfile:
     p = Path(path)
     name = str(p)
     try:
-        with p.open("rb") as f:
-            data = f.read(MAX_FILE_BYTES + 1)
+        data = read_regular(p, MAX_FILE_BYTES)
     except OSError as exc:
         raise _refuse(name, None, f"a readable level file ({exc.strerror or type(exc).__name__})"
                       ) from None

@@ -119,17 +119,24 @@ def test_every_parity_case_is_a_campaign():
 
 def test_every_shipped_campaign_has_a_reduced_case():
     """``python -m benchmarks.parity run --campaigns`` covers every shipped campaign, each
-    reduced to one case of two realisations that loads and plans (a reduction the checks
-    refuse, such as a dipped joint over a wheel's start, fails here, not minutes into a
-    lavapipe run)."""
+    reduced to one case of two realisations that loads."""
     import ensembles as tr
     from benchmarks.parity import CAMPAIGN_CASES, CAMPAIGNS, reduced
-    from ensembles.case_plan import plan_case
 
     files = {file for file, _ in (*CASES.values(), *CAMPAIGN_CASES.values())}
     assert files == {p.name for p in CAMPAIGNS.glob("*.toml")}
-    for name in {**CASES, **CAMPAIGN_CASES}:
+    for name in CAMPAIGN_CASES:
         d = reduced(name)
-        cases = tr.load_campaign(d).cases
-        assert len(cases) == 1 and d["ensemble"]["size"] == 2
-        plan_case(cases[0])
+        assert len(tr.load_campaign(d).cases) == 1 and d["ensemble"]["size"] == 2
+
+
+@pytest.mark.slow
+def test_every_reduced_case_plans():
+    """Every reduction also plans: one the checks refuse (a dipped joint over a wheel's
+    start) fails here, not minutes into a lavapipe run (20 s: the fixed meshes' plans)."""
+    import ensembles as tr
+    from benchmarks.parity import CAMPAIGN_CASES, reduced
+    from ensembles.case_plan import plan_case
+
+    for name in {**CASES, **CAMPAIGN_CASES}:
+        plan_case(tr.load_campaign(reduced(name)).cases[0])

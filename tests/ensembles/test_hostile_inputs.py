@@ -48,7 +48,7 @@ def test_an_endless_file_is_refused_by_size(capsys):
     if not Path("/dev/zero").exists():
         pytest.skip("no /dev/zero")
     line = _error_line(capsys, ["predict", "/dev/zero"])
-    assert "at most" in line and "bytes" in line
+    assert "a device, not a regular file" in line and "campaign file" in line
 
 
 def test_usage_errors_are_one_line(capsys):
@@ -717,3 +717,73 @@ def test_a_lightly_damped_mode_is_predicted_with_a_warning(tmp_path, capsys):
     assert "not stationary" not in err
     _, err = _predict_json(tmp_path, capsys, QUICKSTART)  # the shipped one: no warning
     assert "not stationary" not in err
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no FIFOs on this system")
+@pytest.mark.parametrize("which", ["campaign", "level"])
+def test_a_fifo_is_refused_not_waited_on(tmp_path, which):
+    """A FIFO as the campaign or the level file blocked the run at open; now one line."""
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    campaign = fifo
+    if which == "level":
+        campaign = tmp_path / "c.toml"
+        campaign.write_text(QUICKSTART.replace('psd = "fra-fryba"', f'file = "{fifo}"')
+                            .replace("track_class = 4\n", ""))
+    done = subprocess.run([sys.executable, "-m", "ensembles.cli", "predict", str(campaign)],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2, done.stderr
+    err = done.stderr.strip().splitlines()
+    assert len(err) == 1 and "a FIFO, not a regular file" in err[0], err
+
+
+def test_a_bad_level_file_is_not_echoed(tmp_path, capsys):
+    """The error names the file, the line and the cell's position, never its text."""
+    level = tmp_path / "secret.txt"
+    level.write_text("distance, level\n0, 0\nsecret-entry:x:0:0:/bin/bash, 1\n")
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(QUICKSTART.replace('psd = "fra-fryba"', f'file = "{level}"')
+                        .replace("track_class = 4\n", ""))
+    line = _error_line(capsys, ["predict", str(campaign)])
+    assert "line 3" in line and "cell 1 is not a number" in line
+    assert "secret-entry" not in line and "bash" not in line
+
+
+def test_ctrl_c_is_one_line_and_exit_130(monkeypatch, capsys):
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "cmd_predict", interrupted)
+    assert cli.main(["predict", "x.toml"]) == cli.INTERRUPTED == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["taichi-rail: interrupted (a run continues with --resume)"]
+
+
+@pytest.mark.parametrize("bad", ["\\u001b[31mred", "bell\\u0007", "\\u202eevil",
+                                 "two\\nlines"])
+def test_control_characters_in_a_name_are_refused(tmp_path, capsys, bad):
+    """An ESC, a BEL, a right-to-left override or a line break in the campaign name (printed
+    in every table and report) is refused, and the error shows it escaped."""
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(QUICKSTART.replace('name = "quickstart"', f'name = "q{bad}"'))
+    line = _error_line(capsys, ["predict", str(campaign)])
+    assert "campaign.name" in line and "control characters" in line
+    assert line.isprintable()
+
+
+def test_printed_text_shows_control_characters_escaped(capsys):
+    """What the CLI prints goes through one filter: each line's control characters are shown
+    escaped (a value that is not a name, such as a swept string, cannot act either)."""
+    cli._say("a\x1b[31mb\x07c\u202ed\nnext line")
+    out = capsys.readouterr().out
+    assert out == "a\\x1b[31mb\\x07c\\u202ed\nnext line\n"
+
+
+@pytest.mark.parametrize(("argv", "key"), [
+    (["--size", "100000000"], "--size"), (["--size", "0"], "--size"), (["--out", ""], "--out"),
+    (["--out", "  "], "--out")])
+def test_run_options_out_of_range(tmp_path, capsys, argv, key):
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(QUICKSTART)
+    line = _error_line(capsys, ["run", str(campaign), *argv])
+    assert line.startswith(f"taichi-rail: error: {key} = ")

@@ -404,3 +404,24 @@ def test_a_resume_keeps_the_store_digest_exact(reference, tmp_path):
     group = _group(path)
     assert len(json.loads(group.attrs["runs"])) == 2
     assert store.check_integrity(path)
+
+
+@pytest.mark.parametrize(("name", "value"), [
+    ("runs", "not JSON ["), ("predicted", "{'single': 'quotes'}"), ("runs", '{"a": 1}'),
+    ("smooth_rms", "[" * 100_000)])
+def test_a_non_json_attribute_of_an_unverified_store_is_one_line(name, value, reference,
+                                                                 tmp_path, capsys):
+    """Without digests nothing vouches for the attributes: one that is not the JSON this
+    version writes is named in one line (it gave a JSONDecodeError)."""
+    path = _copy(reference, tmp_path)
+    _strip_digests(path, False)
+    group = _group(path)
+    group.attrs[name] = value
+    _consolidate(path)
+    capsys.readouterr()
+    code = cli.main(["report", str(path), "--out", str(tmp_path / "rep"), "--unverified"])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2, lines
+    # the unverified store's warning, then the one error line
+    assert [line.split(":")[1] for line in lines] == [" warning", " error"], lines
+    assert f"attribute {name!r} is not the JSON" in lines[1], lines
