@@ -185,7 +185,7 @@ def _lines(*edits: tuple[int, str]) -> str:
 
 @pytest.mark.parametrize(("content", "expected"), [
     (_lines((10, "2.50,abc")), ("line 12", "not a number")),  # line 1: the header
-    (_lines((10, "2.50;x")), ("line 12", "'x'")),
+    (_lines((10, "2.50;x")), ("line 12", "cell 2 is not a number")),  # never the text
     (_lines((20, "4.00,0.001")), ("line 22", "strictly increasing", "decreases")),
         (_lines((30, "7.25,0.001")), ("line 32", "repeats", "of line 31")),
     (_lines((40, "10.00,nan")), ("line 42", "finite numbers")),
