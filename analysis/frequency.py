@@ -176,13 +176,42 @@ class FrequencyResponse:
         return self.rail + self.excitation - self.wheel_displacement
 
 
+FRF_BATCH_BYTES = 256 * 2**20
+"""Most memory [bytes] :func:`frequency_response` gives the matrix stacks of one batch of
+frequencies (about four complex ``n x n`` matrices per frequency, ``n`` the larger of the
+vehicle's and the track's DOFs). All frequencies at once, the moments' 512 nodes of a
+1000-vehicle train (2000 DOFs) took 23.5 GB before the OOM killer ended ``predict``.
+Each frequency is solved on its own either way, so a batch changes no bit."""
+
+
 def frequency_response(lin: LinearSystem, track: TrackModel,
                        route_frequency: np.ndarray, *,
                        receptance: str = "infinite") -> FrequencyResponse:
     """FRFs of all DOFs and contact forces at route frequencies ``route_frequency`` [rad/m]
-    (``receptance``: see :data:`RECEPTANCES`; moving forces are refused: ``ModelError``)."""
+    (``receptance``: see :data:`RECEPTANCES`; moving forces are refused: ``ModelError``),
+    in batches of frequencies that keep the matrix stacks within :data:`FRF_BATCH_BYTES`."""
     _check_not_prescribed(lin)
     Om = np.atleast_1d(np.asarray(route_frequency, dtype=float))
+    n = max(lin.vehicle.n_dof, lin.track.n_dof if lin.track is not None else 0, 1)
+    batch = max(1, int(FRF_BATCH_BYTES // (4 * 16 * n * n)))
+    if Om.size <= batch:
+        return _frequency_response(lin, track, Om, receptance)
+    parts = [_frequency_response(lin, track, Om[i:i + batch], receptance)
+             for i in range(0, Om.size, batch)]
+    first = parts[0]
+    return FrequencyResponse(
+        route_frequency=Om, omega=np.concatenate([p.omega for p in parts]),
+        contact_force=np.concatenate([p.contact_force for p in parts]),
+        vehicle=np.concatenate([p.vehicle for p in parts]),
+        rail=np.concatenate([p.rail for p in parts]),
+        excitation=np.concatenate([p.excitation for p in parts]),
+        track=None if first.track is None else np.concatenate([p.track for p in parts]),
+        vehicle_labels=first.vehicle_labels, wheel_dofs=first.wheel_dofs)
+
+
+def _frequency_response(lin: LinearSystem, track: TrackModel, Om: np.ndarray,
+                        receptance: str) -> FrequencyResponse:
+    """:func:`frequency_response` at the route frequencies ``Om`` [rad/m] (n,), all at once."""
     w = lin.speed * Om
     v = lin.vehicle
     nw = lin.n_wheels

@@ -80,15 +80,18 @@ def load_campaign(source: CampaignLike) -> Campaign:
                      "a campaign file's path, its TOML text or a dict of its sections")
 
 
-def predict_result(campaign: CampaignLike, figures: str | os.PathLike | None = None) -> dict:
+def predict_result(campaign: CampaignLike, figures: str | os.PathLike | None = None, *,
+                   allow_large: bool = False) -> dict:
     """The ``taichi-rail predict --json`` result of ``campaign`` (docs/campaign.md): per case
     ``index``, ``sweep`` and per wheel ``static`` [N] and ``predicted`` (the linearised-Hertz
     frequency-domain statistics); with ``figures``, FRF, PSD and sweep PNGs are written
-    into that folder and listed under ``figures``."""
+    into that folder and listed under ``figures``. ``allow_large``: predict a train beyond
+    the vehicle-DOF budget (docs/campaign.md, "Ranges and the resource budget")."""
     from .prediction import predict_campaign
 
     return predict_campaign(load_campaign(campaign),
-                            Path(figures) if figures is not None else None)
+                            Path(figures) if figures is not None else None,
+                            allow_large=allow_large)
 
 
 def predict(campaign: CampaignLike, figures: str | os.PathLike | None = None) -> xr.Dataset:

@@ -37,6 +37,36 @@ class BudgetError(ModelError):
     """A campaign asks for more than the budget; the message gives the estimate."""
 
 
+VEHICLE_DOF_BUDGET = 400
+"""Most vehicle DOFs a case may have (40 vehicles of 10 DOFs, such as a class 181 or a
+Mark 3 coach; ch7_case_study's train has 50). Planning (the stability bound's eigenvalues)
+and the frequency-domain prediction grow as the cube of them: 100 loco-2dof (200 DOFs)
+planned in 4.1 s and predicted in 28 s on 2 busy cores, and 1000 of them (2000 DOFs,
+``[[train]] count``'s largest) drove ``predict`` to 23.5 GB before the OOM killer ended it
+(the matrices are now built in batches, :data:`analysis.frequency.FRF_BATCH_BYTES`, but the
+time remains): such a case is refused before anything is planned, with an estimate."""
+
+PREDICT_SECONDS_AT_200_DOFS = 28.0
+"""The measured prediction time [s] at 200 vehicle DOFs (see :data:`VEHICLE_DOF_BUDGET`),
+scaled by the cube of the DOFs for the estimate of a refusal."""
+
+
+def check_model_size(campaign) -> None:
+    """Raise :class:`BudgetError` for a case whose train has more than
+    :data:`VEHICLE_DOF_BUDGET` vehicle DOFs (before any planning: it is what takes the
+    time)."""
+    for case in campaign.cases:
+        n = int(getattr(case.system.train, "n_dof", 0))  # moving forces have none
+        if n > VEHICLE_DOF_BUDGET:
+            minutes = PREDICT_SECONDS_AT_200_DOFS * (n / 200.0) ** 3 / 60.0
+            raise BudgetError(
+                "train", f"{n} vehicle DOFs",
+                f"at most {VEHICLE_DOF_BUDGET} vehicle DOFs per case: case {case.index}'s "
+                f"train has {n}, and planning and the prediction grow as their cube (about "
+                f"{minutes:.3g} min of prediction here, from {PREDICT_SECONDS_AT_200_DOFS:g} s "
+                "measured at 200 DOFs on 2 cores); fewer vehicles, or pass --allow-large")
+
+
 @dataclass(frozen=True)
 class Estimate:
     """What one case asks for: ``realisation_steps`` [-], ``chunk_bytes`` [bytes]."""

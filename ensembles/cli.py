@@ -58,7 +58,8 @@ def cmd_predict(args) -> int:
     from .api import load_campaign, predict_result
     from .prediction import format_prediction
 
-    result = predict_result(load_campaign(Path(args.campaign)), args.out)
+    result = predict_result(load_campaign(Path(args.campaign)), args.out,
+                            allow_large=args.allow_large)
     _say(_dump(result) if args.json else format_prediction(result))
     return 0
 
@@ -152,6 +153,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("campaign", help="campaign TOML file")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--out", help="folder for PNG figures (FRFs, PSDs, sweeps)")
+    p.add_argument("--allow-large", action="store_true",
+                   help="predict a train beyond the vehicle-DOF budget, which is otherwise "
+                        "refused with an estimate")
     p.set_defaults(func=cmd_predict)
 
     p = sub.add_parser("run", help="Monte Carlo run of a campaign")

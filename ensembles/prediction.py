@@ -21,6 +21,7 @@ from analysis.frequency import (
 from taichi_rail.system import assemble
 from taichi_rail.vehicles import MovingForces
 
+from .budget import check_model_size
 from .case import Case
 from .spec import Campaign
 
@@ -111,9 +112,14 @@ def case_json(case: Case, prediction: Prediction | None) -> dict:
     return out
 
 
-def predict_campaign(campaign: Campaign, out: Path | None = None) -> dict:
+def predict_campaign(campaign: Campaign, out: Path | None = None, *,
+                     allow_large: bool = False) -> dict:
     """Predict every case; with ``out``, write FRF and PSD figures per case and, for every
-    swept key, sigma_P against its values (cases differing from case 0 in that key only)."""
+    swept key, sigma_P against its values (cases differing from case 0 in that key only).
+    A train beyond :data:`ensembles.budget.VEHICLE_DOF_BUDGET` is refused unless
+    ``allow_large``."""
+    if not allow_large:
+        check_model_size(campaign)
     predictions = [predict_case(c) for c in campaign.cases]
     result = {"campaign": campaign.name,
               "cases": [case_json(c, p) for c, p in zip(campaign.cases, predictions, strict=True)]}

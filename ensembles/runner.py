@@ -31,7 +31,7 @@ import numpy as np
 from taichi_rail import backend
 
 from . import cluster
-from .budget import check_budget
+from .budget import check_budget, check_model_size
 from .case import Case
 from .case_plan import TRACK_OUTPUTS, CasePlan, plan_case
 from .case_stats import case_json, format_result, result_from_store
@@ -119,6 +119,8 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
 
     # every case planned once: a bad case is refused before any runs, and the plans serve
     # the layouts and every chunk run here (dropped as each case's last chunk is stored)
+    if not allow_large:
+        check_model_size(campaign)
     plans: dict[int, CasePlan] = {pos: plan_case(case)
                                   for pos, case in enumerate(campaign.cases)}
     if not allow_large:

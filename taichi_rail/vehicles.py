@@ -176,6 +176,13 @@ class Vehicle:
         """Overall length [m] (``length``, or the wheelbase when not given)."""
         return self.wheelbase if self.length is None else self.length
 
+    @property
+    def n_dof(self) -> int:
+        """Its degrees of freedom: a bounce per body, a pitch per body with a pitch inertia,
+        a bounce per wheelset (the numbering of :func:`assemble_train`)."""
+        return (sum(1 + (b.pitch_inertia > 0) for b in self.bodies)
+                + len(self.wheelsets))
+
 
 @dataclass(frozen=True)
 class Train:
@@ -191,6 +198,11 @@ class Train:
 
     vehicles: tuple[Vehicle, ...]
     gaps: tuple[float, ...] = ()
+
+    @property
+    def n_dof(self) -> int:
+        """The train's degrees of freedom (its vehicles', uncoupled)."""
+        return sum(v.n_dof for v in self.vehicles)
 
     def __post_init__(self) -> None:
         if not self.vehicles:

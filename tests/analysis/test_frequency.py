@@ -256,3 +256,26 @@ def test_modes_on_the_infinite_beam_match_the_fd_matrices():
         assert a.frequency == pytest.approx(b.frequency, rel=1e-3)
         assert a.zeta == pytest.approx(b.zeta, rel=5e-3)
     assert inf[0].zeta == pytest.approx(7.63e-4, rel=1e-2)
+
+
+@pytest.mark.parametrize("track", [DiscreteMassTrack(), BeamFDTrack()],
+                         ids=["discrete-masses", "beam-fd"])
+def test_frequency_response_in_batches_is_the_same_to_the_bit(track, monkeypatch):
+    """Frequencies solved in batches (FRF_BATCH_BYTES, which bounds the memory of a long
+    train's prediction) give every FRF bit for bit: each frequency is solved on its own."""
+    import analysis.frequency as fr
+
+    lin = assemble(_wagon(track=track))
+    Om = np.geomspace(0.05, 30.0, 37)
+    whole = frequency_response(lin, track, Om, receptance="matrices" if track.model ==
+                               "beam-fd" else "infinite")
+    monkeypatch.setattr(fr, "FRF_BATCH_BYTES", 1)  # one frequency per batch
+    batched = frequency_response(lin, track, Om, receptance="matrices" if track.model ==
+                                 "beam-fd" else "infinite")
+    for name in ("omega", "contact_force", "vehicle", "rail", "excitation", "track"):
+        a, b = getattr(whole, name), getattr(batched, name)
+        if a is None:
+            assert b is None
+        else:
+            np.testing.assert_array_equal(a, b, err_msg=name)
+    assert whole.track is not None or track.model != "beam-fd"

@@ -787,3 +787,35 @@ def test_run_options_out_of_range(tmp_path, capsys, argv, key):
     campaign.write_text(QUICKSTART)
     line = _error_line(capsys, ["run", str(campaign), *argv])
     assert line.startswith(f"taichi-rail: error: {key} = ")
+
+
+def _long_train(tmp_path, count: int) -> Path:
+    path = tmp_path / "train.toml"
+    path.write_text(QUICKSTART.replace(
+        '[vehicle]\npreset = "flat-wagon"',
+        f'[[train]]\npreset = "loco-2dof"\ncount = {count}\ngap = 5.0'))
+    return path
+
+
+def test_a_1000_vehicle_train_is_refused_before_planning_in_little_memory(tmp_path):
+    """``count = 1000`` of loco-2dof (2000 vehicle DOFs) drove predict to 23.5 GB and kept
+    run planning for minutes; now both refuse it in one line with an estimate, in well
+    under 1 GiB."""
+    campaign = _long_train(tmp_path, 1000)
+    probe = ("import resource, sys; from ensembles import cli; code = cli.main(sys.argv[1:]); "
+             "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(code)")
+    for command in (["predict"], ["run", "--out", str(tmp_path / "s.zarr")]):
+        done = subprocess.run([sys.executable, "-c", probe, *command, str(campaign)],
+                              cwd=ROOT, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 2, done.stderr
+        err = done.stderr.strip().splitlines()
+        assert len(err) == 1 and "2000 vehicle DOFs" in err[0] and "--allow-large" in err[0]
+        assert "min of prediction" in err[0]
+        assert int(done.stdout.split()[-1]) < 2**20  # ru_maxrss [KiB]: under 1 GiB
+
+
+def test_a_train_within_the_dof_budget_is_predicted(tmp_path, capsys):
+    from ensembles.budget import VEHICLE_DOF_BUDGET
+
+    assert cli.main(["predict", str(_long_train(tmp_path, VEHICLE_DOF_BUDGET // 40))]) == 0
+    assert not (tmp_path / "s.zarr").exists()
