@@ -215,6 +215,20 @@ def estimate_psd(profile: MeasuredProfile, segment: float | None = None,
                            name=f"measured ({profile.name})")
 
 
+def whole_file_periodogram(profile: MeasuredProfile) -> tuple[np.ndarray, np.ndarray]:
+    """The one-sided periodogram of the whole file, linearly detrended and Hann-windowed
+    (one Welch segment as long as the file): ``(Omega [rad/m] (n,), G [m²/(rad/m)] (n,))``
+    from the lowest nonzero bin, ``2 pi / length``. Coarse (2 degrees of freedom per bin),
+    but it reaches the wavelengths longer than the Welch estimate's segment, which the
+    estimate's band leaves out."""
+    from scipy import signal
+
+    h, z = profile.uniform()
+    f, P = signal.periodogram(z, fs=1.0 / h, window="hann", detrend="linear",
+                              scaling="density", return_onesided=True)
+    return 2.0 * math.pi * f[1:], P[1:] / (2.0 * math.pi)
+
+
 def library_families() -> dict[str, list[tuple[str, int | None]]]:
     """The PSD families of the library: family name -> members ``(psd name, class)``
     (``fra-fryba`` and ``fra`` with classes 1-6; the German spectra as one family of two)."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 
@@ -43,7 +44,53 @@ def predict_case(case: Case) -> Prediction | None:
             or _random_supports(case) or _undamped(case) is not None):
         return None
     _warn_slow_modes(case)
-    return predict(case.system, case.psd, exceedance=case.exceedance)
+    prediction = predict(case.system, case.psd, exceedance=case.exceedance)
+    if case.measured is not None:
+        _warn_band_misses(case, prediction)
+    return prediction
+
+
+MISSED_FRACTION = 0.1
+"""A measured profile whose wavelengths beyond its PSD estimate's band would add more than
+this fraction to a wheel's predicted sigma_P² gets a warning (:func:`_warn_band_misses`)."""
+
+
+def _warn_band_misses(case: Case, prediction: Prediction) -> None:
+    """Warn when a measured profile's longer wavelengths, those below the band of its
+    Welch estimate (the prediction's band), carry force the prediction leaves out: the
+    whole file's periodogram through the case's contact-force response below the band,
+    against the predicted m0, per wheel. A 400 m file of 1e-3 sin(x/7) (a 44 m
+    wavelength, below the band of its 32 m segments) was predicted at 29.9 N against the
+    Monte Carlo's 640 N without a word."""
+    from analysis.frequency import bay_averaged, bay_averaged_force_power, frequency_response
+    from analysis.profile_psd import whole_file_periodogram
+
+    lo, hi = case.psd.band
+    om, G = whole_file_periodogram(case.measured.profile)
+    below = om < lo
+    if not np.any(below):
+        return
+    lin = assemble(case.system)
+    track = case.system.track
+    om, G = om[below], G[below]
+    power = (bay_averaged_force_power(lin, track, om) if bay_averaged(track)
+             else np.abs(frequency_response(lin, track, om).contact_force) ** 2)
+    d_omega = 2.0 * math.pi / case.measured.profile.length
+    missed = d_omega * np.sum(power * G[:, None], axis=0)  # [N²] per wheel
+    m0 = np.array([w.m0 for w in prediction.wheels])
+    ratio = missed / np.where(m0 > 0, m0, np.inf)
+    j = int(np.argmax(ratio))
+    std = prediction.wheels[j].std
+    if ratio[j] > MISSED_FRACTION:
+        warnings.warn(
+            f"case {case.index}: the measured profile {case.measured.profile.name!r} has "
+            f"wavelengths longer than {2.0 * math.pi / lo:.4g} m, below the band "
+            f"[{lo:.4g}, {hi:.4g}] rad/m of its PSD estimate that the prediction uses; from "
+            f"the whole file's periodogram they would add about {ratio[j]:.3g} times wheel "
+            f"{j}'s predicted m0 (sigma_P {std:.4g} N would be about "
+            f"{math.sqrt(std ** 2 + missed[j]):.4g} N; the Monte Carlo rides them): the "
+            "prediction covers the band only (docs/model.md §3, Measured profiles)",
+            stacklevel=3)
 
 
 def _undamped(case: Case) -> Mode | None:

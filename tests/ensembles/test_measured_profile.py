@@ -322,3 +322,37 @@ def test_a_changed_level_file_is_read_again_not_served_from_the_cache(tmp_path):
     again = campaign_from_text(text, str(tmp_path))
     assert again is not first
     assert again.measured_files() != first.measured_files()  # the new SHA-256
+
+
+def _sine_campaign(tmp_path, wavelength: float) -> str:
+    x = np.arange(0.0, 400.0, 0.25)
+    level = tmp_path / "sine.csv"
+    level.write_text("distance,level\n" + "\n".join(
+        f"{d:.2f},{1e-3 * math.sin(2.0 * math.pi * d / wavelength):.9f}" for d in x) + "\n")
+    text = (CAMPAIGNS / "measured_profile.toml").read_text()
+    text = text.replace('file = "measured_level.csv"', f'file = "{level}"')
+    return text.replace("distance = 1000.0", "distance = 100.0").replace(
+        "warmup = 300.0", "warmup = 50.0")
+
+
+def test_wavelengths_below_the_estimates_band_are_warned_of(tmp_path):
+    """A 44 m sine in a 400 m file lies below the band of its Welch estimate (32 m
+    segments): the prediction (29.9 N) missed what the Monte Carlo rode (640 N) without a
+    word; now a warning names the band and the share of sigma_P² left out."""
+    from ensembles.prediction import predict_case
+
+    case = campaign_from_text(_sine_campaign(tmp_path, 2.0 * math.pi * 7.0)).cases[0]
+    with pytest.warns(UserWarning, match=r"wavelengths longer than .* below the band"):
+        predict_case(case)
+
+
+def test_the_shipped_measured_profile_is_not_warned_of():
+    import warnings
+
+    from ensembles.prediction import predict_case
+
+    case = load_campaign(CAMPAIGNS / "measured_profile.toml").cases[0]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        predict_case(case)
+    assert not [w for w in caught if "below the band" in str(w.message)]
