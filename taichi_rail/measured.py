@@ -37,6 +37,16 @@ PLAUSIBLE_RMS = 0.05
 """Largest RMS [m] of a level about its linear fit that is read without a warning (poor
 track has a few mm; a level in mm read as metres is 1000 times that)."""
 
+SPACING_RANGE = (1e-4, 5.0)
+"""The median sample spacing [m] a level file must have: a recording car samples every
+0.1 to 1 m, and a spacing beyond 5 m resolves no wavelength the wheel-rail force responds
+to (distances in mm read as metres give 250 m: sigma_P came out at 0.11 N, without a word;
+1e300 m was accepted, sigma 0 and Np NaN)."""
+
+VALUE_MAX = (1e7, 1e3)
+"""Largest magnitude [m] of a distance and of a level: beyond them a file is not a track
+survey in metres, and values near 1e300 overflowed in the spline (a scipy traceback)."""
+
 MIN_POINTS = 32
 """Fewest samples a level file must have (a spline and a Welch segment of 16 points)."""
 
@@ -185,6 +195,9 @@ def parse_level_text(text: str, path: str) -> tuple[np.ndarray, np.ndarray, np.n
         d, z = values
         if not (math.isfinite(d) and math.isfinite(z)):
             raise _refuse(path, number, "finite numbers (NaN or infinity found)")
+        if abs(d) > VALUE_MAX[0] or abs(z) > VALUE_MAX[1]:
+            raise _refuse(path, number, f"a distance within ±{VALUE_MAX[0]:g} m and a level "
+                          f"within ±{VALUE_MAX[1]:g} m (metres in both columns)")
         if dist and d <= dist[-1]:
             word = "repeats" if d == dist[-1] else "decreases"
             raise _refuse(path, number, f"strictly increasing distances (distance {d:g} m "
@@ -195,6 +208,12 @@ def parse_level_text(text: str, path: str) -> tuple[np.ndarray, np.ndarray, np.n
     if len(dist) < MIN_POINTS:
         raise _refuse(path, lines[-1] if lines else None,
                       f"at least {MIN_POINTS} samples (distance, level) (found {len(dist)})")
+    h = float(np.median(np.diff(dist)))
+    lo, hi = SPACING_RANGE
+    if not lo <= h <= hi:
+        hint = " (distances in mm? they must be in metres)" if h > hi else ""
+        raise _refuse(path, None, f"a median sample spacing in [{lo:g}, {hi:g}] m (found "
+                      f"{h:.4g} m{hint})")
     return np.array(dist), np.array(lev), np.array(lines, dtype=np.int64)
 
 

@@ -356,3 +356,23 @@ def test_the_shipped_measured_profile_is_not_warned_of():
         warnings.simplefilter("always")
         predict_case(case)
     assert not [w for w in caught if "below the band" in str(w.message)]
+
+
+@pytest.mark.parametrize(("rows", "expected"), [
+    ([f"{250 * k},{1e-3 * math.sin(0.3 * k):.6f}" for k in range(400)],
+     ("median sample spacing", "found 250 m", "in mm")),
+    ([f"{1e300 * k:g},0.001" for k in range(40)], ("line 3", "a distance within")),
+    ([f"{0.25 * k:.2f},{1e300 if k == 7 else 0.001:g}" for k in range(40)],
+     ("line 9", "a level within")),
+    ([f"{1e-6 * k:.7f},0.001" for k in range(40)], ("median sample spacing", "found 1e-06")),
+])
+def test_implausible_spacings_and_magnitudes_are_refused(tmp_path, capsys, rows, expected):
+    level = tmp_path / "level.csv"
+    level.write_text("distance,level\n" + "\n".join(rows) + "\n")
+    text = (CAMPAIGNS / "measured_profile.toml").read_text().replace(
+        'file = "measured_level.csv"', f'file = "{level}"')
+    campaign = tmp_path / "c.toml"
+    campaign.write_text(text)
+    assert cli.main(["predict", str(campaign)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and all(e in err[0] for e in expected), err
