@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import re
 import socket
+import struct
 import threading
 import uuid
 from collections import OrderedDict
@@ -137,24 +138,52 @@ PROBE_TIMEOUT = 5.0
 """Seconds a TCP probe of the scheduler's port may take before the address is refused."""
 
 
+HANDSHAKE_MAX = 2**20
+"""Largest first message [bytes] taken for a Dask scheduler's handshake (it is about 200):
+a server of another kind answers with bytes that read as an absurd length (an HTTP reply
+gave Dask a MemoryError for 3.07 EiB)."""
+
+
 def _check_reachable(address: str) -> None:
-    """Refuse at once an address that is not ``[PROTOCOL://]HOST:PORT``, and a TCP address
-    whose port refuses the connection or does not answer within :data:`PROBE_TIMEOUT`
-    (instead of Dask's retries until its 30 s time-out)."""
+    """Refuse at once an address that is not ``[tcp://]HOST:PORT`` with a port in
+    [1, 65535], and a scheduler that refuses the connection, does not answer within
+    :data:`PROBE_TIMEOUT`, or does not answer as a Dask scheduler: a scheduler sends its
+    handshake as soon as a connection opens (``distributed.comm``), so the probe reads the
+    length of that first message and closes (instead of Dask's retries until its 30 s
+    time-out, a hang on a silent server, or a MemoryError on another server's reply).
+    Other protocols (``tls://`` needs certificates, ``inproc://`` lives in one process) are
+    refused: the command line runs on ``tcp://``."""
     m = ADDRESS.match(address)
     if m is None:
         raise ClusterError(f"--scheduler = {address!r} is not an address: expected "
                            "[tcp://]HOST:PORT, e.g. tcp://127.0.0.1:8786 (docs/cluster.md)")
     protocol, host, port = m.group(1) or "tcp", m.group(2).strip("[]"), int(m.group(3))
     if protocol != "tcp":
-        return
+        raise ClusterError(f"--scheduler = {address!r}: only tcp:// schedulers are supported "
+                           f"({protocol}:// is not; docs/cluster.md)")
+    if not 1 <= port <= 65535:
+        raise ClusterError(f"--scheduler = {address!r}: the port {port} is not in [1, 65535]")
+    help_ = ("start one with `dask scheduler` and workers with `dask worker ADDRESS "
+             "--nthreads 1`, see docs/cluster.md")
     try:
-        socket.create_connection((host, port), timeout=PROBE_TIMEOUT).close()
+        with socket.create_connection((host, port), timeout=PROBE_TIMEOUT) as probe:
+            probe.settimeout(PROBE_TIMEOUT)
+            head = b""
+            while len(head) < 8:
+                part = probe.recv(8 - len(head))
+                if not part:
+                    break
+                head += part
+    except TimeoutError:
+        raise ClusterError(f"{address!r} does not answer as a Dask scheduler (no handshake "
+                           f"within {PROBE_TIMEOUT:g} s); {help_}") from None
     except OSError as exc:
         raise ClusterError(f"cannot reach the Dask scheduler at {address!r} "
-                           f"({exc.strerror or type(exc).__name__}); start one with `dask "
-                           "scheduler` and workers with `dask worker ADDRESS --nthreads 1`, "
-                           "see docs/cluster.md") from None
+                           f"({exc.strerror or type(exc).__name__}); {help_}") from None
+    length = struct.unpack("Q", head)[0] if len(head) == 8 else 0  # Dask's own header
+    if not 0 < length <= HANDSHAKE_MAX:
+        raise ClusterError(f"{address!r} is not a Dask scheduler (its first bytes are not a "
+                           f"Dask message); {help_}")
 
 
 def run_chunks(address: str, campaign, chunks: Sequence[tuple[int, range, int]], *,

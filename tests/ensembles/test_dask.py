@@ -156,3 +156,48 @@ def test_an_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys, monkeypa
     err = capsys.readouterr().err.strip()
     assert code == 2 and len(err.splitlines()) == 1 and "dask scheduler" in err
     assert not (tmp_path / "c.zarr").exists()  # refused before the store is created
+
+
+def _server(reply: bytes | None):
+    """A local TCP server that accepts one connection and sends ``reply`` (or nothing)."""
+    import socket
+
+    srv = socket.create_server(("127.0.0.1", 0))
+    port = srv.getsockname()[1]
+
+    def serve():
+        conn, _ = srv.accept()
+        if reply is not None:
+            conn.sendall(reply)
+        time.sleep(3.0)
+        conn.close()
+        srv.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    return f"tcp://127.0.0.1:{port}"
+
+
+@pytest.mark.parametrize(("reply", "expected"), [
+    (None, "does not answer as a Dask scheduler"),
+    (b"HTTP/1.0 400 Bad Request\r\n\r\n", "is not a Dask scheduler"),
+    (b"SSH-2.0-OpenSSH_9.2\r\n", "is not a Dask scheduler")])
+def test_a_server_that_is_not_a_scheduler_is_one_line_at_once(reply, expected, monkeypatch):
+    """A silent server hung Dask's client past 120 s, an HTTP reply gave it a MemoryError
+    (a "3.07 EiB" message): the probe reads the handshake's length and refuses."""
+    from ensembles import cluster
+
+    monkeypatch.setattr(cluster, "PROBE_TIMEOUT", 0.5)
+    t0 = time.perf_counter()
+    with pytest.raises(cluster.ClusterError, match=expected):
+        cluster.connect(_server(reply))
+    assert time.perf_counter() - t0 < 2.5
+
+
+@pytest.mark.parametrize(("address", "expected"), [
+    ("tcp://127.0.0.1:99999", "not in [1, 65535]"), ("tls://127.0.0.1:8786", "only tcp://"),
+    ("inproc://127.0.0.1:8786", "only tcp://")])
+def test_addresses_the_command_line_cannot_use_are_refused(address, expected):
+    from ensembles import cluster
+
+    with pytest.raises(cluster.ClusterError, match=expected.replace("[", r"\[")):
+        cluster.connect(address)
