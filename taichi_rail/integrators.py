@@ -810,11 +810,24 @@ def check_dt_against(dt: float, bound: float, integrator: str | Integrator) -> f
     integ = get_integrator(integrator)
     if not (isinstance(dt, (int, float)) and not isinstance(dt, bool) and 0 < dt <= bound):
         raise ModelError("run.dt", dt,
-                         f"a time step 0 < dt <= {bound:.4g} s, the stability bound of "
+                         f"a time step 0 < dt <= {quoted_bound(bound)} s, the stability bound of "
                          f"{integ.name} on the damped linearised system (every mode inside "
                          f"the method's stability region); dt = 'auto' picks {DEFAULT_SAFETY} "
                          "of it")
     return float(dt)
+
+
+def quoted_bound(bound: float, digits: int = 4) -> str:
+    """``bound`` [s] to ``digits`` significant digits, rounded **down**: the quoted value
+    itself passes the check (``f"{bound:.4g}"`` rounded 1.23456e-4 up to 0.0001235, which
+    was then refused)."""
+    if not math.isfinite(bound) or bound <= 0:
+        return f"{bound:g}"
+    exponent = math.floor(math.log10(bound)) - (digits - 1)
+    units = math.floor(bound / 10.0 ** exponent)
+    while units > 0 and float(f"{units}e{exponent}") > bound:  # the division's round-off
+        units -= 1
+    return f"{float(f'{units}e{exponent}'):.{digits}g}"
 
 
 def check_dt_for(dt: float, omega_max: float, integrator: str | Integrator) -> float:

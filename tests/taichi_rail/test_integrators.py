@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 import scipy.linalg
+from hypothesis import given
+from hypothesis import strategies as st
 
 from taichi_rail import HertzContact, System, assemble, vehicle_preset
 from taichi_rail.co_moving_model import EnsembleState, ProfileGrid, build_model
@@ -17,6 +19,7 @@ from taichi_rail.integrators import (
     amplification_matrix,
     check_dt,
     max_frequency,
+    quoted_bound,
     spectral_radius,
     stable_dt,
     step_bound,
@@ -118,7 +121,7 @@ def test_check_dt_refuses_unstable_steps_naming_the_bound():
     with pytest.raises(ModelError) as err:
         check_dt(1.1 * bound, lin, "rk4")
     assert err.value.key == "run.dt"
-    assert f"{bound:.4g}" in str(err.value)
+    assert f"dt <= {quoted_bound(bound)} s" in str(err.value)
     with pytest.raises(ModelError):
         check_dt(-1.0, lin, "zhai")
 
@@ -211,3 +214,13 @@ def test_stiffened_hertz_springs_lower_the_bound():
     b2 = system_step_bound(lin, "zhai", hertz_factor=2.0)
     # the top mode is the wheel on its Hertz spring: omega grows by up to sqrt 2
     assert b1 / np.sqrt(2.0) * 0.99 <= b2 < b1
+
+
+@given(st.floats(min_value=1e-9, max_value=1.0, allow_nan=False))
+def test_the_quoted_stability_bound_is_itself_accepted(bound):
+    """The bound in the refusal is rounded down: the value quoted passes the check."""
+    from taichi_rail.integrators import check_dt_against
+
+    quoted = float(quoted_bound(bound))
+    assert bound * (1.0 - 2e-3) < quoted <= bound
+    assert check_dt_against(quoted, bound, "rk4") == quoted
