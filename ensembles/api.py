@@ -105,6 +105,46 @@ def predict(campaign: CampaignLike, figures: str | os.PathLike | None = None) ->
     return result_dataset(predict_result(campaign, figures))
 
 
+def checked_size(size: Any, key: str = "size") -> int | None:
+    """``size`` as an ``int`` (any integer type, numpy's too) in ``ensemble.size``'s range,
+    or ``None``; else a :class:`ModelError` naming ``key``."""
+    import numbers
+
+    from .spec import RANGES
+
+    if size is None:
+        return None
+    lo, hi, _ = RANGES["ensemble.size"]
+    if isinstance(size, bool) or not isinstance(size, numbers.Integral) or not lo <= size <= hi:
+        raise ModelError(key, size, f"an integer in [{lo}, {hi}] (realisations per case, the "
+                         "range of ensemble.size)")
+    return int(size)
+
+
+def checked_threads(threads: Any, key: str = "threads") -> int | None:
+    """``threads`` as an ``int`` in [1, 4 x the cores here], or ``None``; else a
+    :class:`ModelError` naming ``key`` (10000 threads were accepted)."""
+    import numbers
+
+    if threads is None:
+        return None
+    cores = os.cpu_count() or 1
+    if (isinstance(threads, bool) or not isinstance(threads, numbers.Integral)
+            or not 1 <= threads <= 4 * cores):
+        raise ModelError(key, threads,
+                         f"an integer in [1, {4 * cores}] (4 x the {cores} cores here)")
+    return int(threads)
+
+
+def checked_progress(progress: Any) -> Any:
+    """``progress`` if it is ``None``, a bool or a callable (:class:`Progress`); else a
+    :class:`ModelError` (``"yes"`` was silently taken as no progress)."""
+    if progress is None or isinstance(progress, bool) or callable(progress):
+        return progress
+    raise ModelError("progress", progress, "True, False, None or a callable "
+                     "progress(case_index, done, total)")
+
+
 def run_result(campaign: CampaignLike, out: str | os.PathLike | None = None,
                size: int | None = None, *, arch: str = "auto", threads: int | None = None,
                resume: bool = False, scheduler: str | None = None, allow_large: bool = False,
@@ -133,9 +173,10 @@ def run_result(campaign: CampaignLike, out: str | os.PathLike | None = None,
     from .runner import run_campaign
     from .toml_text import with_precision
 
+    size = checked_size(size)
+    threads = checked_threads(threads)
+    progress = checked_progress(progress)
     parsed = with_precision(load_campaign(campaign), precision)
-    if size is not None and (isinstance(size, bool) or not isinstance(size, int) or size < 1):
-        raise ModelError("size", size, "an integer >= 1 (realisations per case)")
     if out is None:
         folder = tempfile.mkdtemp(prefix="taichi-rail-")
         from .store import default_store_name

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 import warnings
 from collections.abc import Sequence
@@ -76,21 +75,14 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from .api import load_campaign, run_result
-    from .spec import RANGES
+    from .api import checked_size, checked_threads, load_campaign, run_result
     from .store import default_store_name
 
     campaign = load_campaign(Path(args.campaign))
-    lo, hi, _ = RANGES["ensemble.size"]
-    if args.size is not None and not lo <= args.size <= hi:
-        raise ModelError("--size", args.size, f"an integer in [{lo}, {hi}] (the range of "
-                         "ensemble.size)")
+    checked_size(args.size, "--size")
+    checked_threads(args.threads, "--threads")
     if args.out is not None and not args.out.strip():
         raise ModelError("--out", args.out, "a store path (leave --out out for NAME.zarr)")
-    cores = os.cpu_count() or 1
-    if args.threads is not None and not 1 <= args.threads <= 4 * cores:
-        raise ModelError("--threads", args.threads,
-                         f"an integer in [1, {4 * cores}] (4 x the {cores} cores here)")
     progress = sys.stderr.isatty() and not args.json
     out = args.out if args.out else default_store_name(campaign.name)  # NAME.zarr here
     result = run_result(campaign, out, args.size, arch=args.arch, threads=args.threads,
@@ -127,10 +119,9 @@ def cmd_bench(args) -> int:
     if args.realisations < 1 or args.steps < 1:
         raise ModelError("--realisations/--steps", (args.realisations, args.steps),
                          "integers >= 1")
-    cores = os.cpu_count() or 1
-    if args.threads is not None and not 1 <= args.threads <= 4 * cores:
-        raise ModelError("--threads", args.threads,
-                         f"an integer in [1, {4 * cores}] (4 x the {cores} cores here)")
+    from .api import checked_threads
+
+    checked_threads(args.threads, "--threads")
     forwarded = ["--realisations", str(args.realisations), "--steps", str(args.steps),
                  "--peers", args.peers]
     forwarded += (["--threads", str(args.threads)] if args.threads is not None else [])

@@ -162,3 +162,22 @@ def test_readme_example_runs_and_is_notebook_sized(tmp_path, monkeypatch):
     assert (tmp_path / "sigma_P.png").stat().st_size > 10_000
     z = res["std_z"].values
     assert np.all(np.abs(z) < 4.5), z  # 64 realisations: the prediction within the noise
+
+
+def test_run_arguments_are_checked_like_the_command_lines(monkeypatch):
+    """threads = 10000 was accepted, a numpy integer size refused and progress = "yes"
+    silently ignored: each is now a ValueError naming the argument, and numpy integers
+    are integers."""
+    import numpy as np
+
+    from ensembles import runner
+
+    seen = {}
+    monkeypatch.setattr(runner, "run_campaign", lambda campaign, **kw: seen.update(kw) or {})
+    tr.run_result(_small_campaign(), size=np.int64(3), threads=np.int32(1))
+    assert seen["size"] == 3 and type(seen["size"]) is int and seen["threads"] == 1
+    for kw, key in [({"threads": 10000}, "threads"), ({"threads": 0}, "threads"),
+                    ({"size": 10**8}, "size"), ({"size": 2.0}, "size"),
+                    ({"progress": "yes"}, "progress")]:
+        with pytest.raises(ValueError, match=f"^{key} = "):
+            tr.run_result(_small_campaign(), **kw)
