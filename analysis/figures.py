@@ -108,7 +108,8 @@ def plot_sigma_series(xlabel: str, series: Sequence, path: Path, title: str = ""
 
     has_pred = any(np.isfinite(np.asarray(s.predicted, dtype=float)).any() for s in series)
     n_leg = len(series) + 2
-    legend_h = 0.22 * math.ceil(n_leg / 2) + 0.3
+    wide = max((len(s.label) for s in series), default=0) > 55
+    legend_h = 0.22 * (n_leg if wide else math.ceil(n_leg / 2)) + 0.3
     heights = [3.2] + ([1.5] if has_pred else []) + [legend_h]
     n_lines = title.count("\n") + 1
     fig, axes = plt.subplots(len(heights), 1, figsize=(7.5, sum(heights) + 0.4 * n_lines + 0.6),
@@ -152,7 +153,10 @@ def plot_sigma_series(xlabel: str, series: Sequence, path: Path, title: str = ""
         handles.append(Line2D([], [], color="k", ls="--", lw=1.3))
         labels.append("frequency-domain prediction")
     leg_ax.axis("off")
-    leg_ax.legend(handles, labels, fontsize=7, loc="center", ncol=2, frameon=False)
+    # two columns where the labels fit in half the figure's width (about 55 characters at
+    # this size), one otherwise: a long label ran off both edges
+    ncol = 2 if max(map(len, labels)) <= 55 else 1
+    leg_ax.legend(handles, labels, fontsize=7, loc="center", ncol=ncol, frameon=False)
     fig.suptitle(title or f"σ_P vs {xlabel}", fontsize=10)
     return _save(fig, path)
 

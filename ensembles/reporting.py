@@ -148,13 +148,14 @@ def write_report(path: str | Path, out: str | Path, *, unverified: bool = False)
               "same matrices; z = (σ_MC − σ_pred) / standard error. Forces in N.", ""]
     lines += ["## Summary", ""]
     rows = []
+    by_index = {c.index: c for c in campaign.cases}
     for case, rd in zip(cases, reads, strict=True):
         sweep = ", ".join(f"{k} = {v}" for k, v in case["sweep"].items()) or "–"
         for w in case["wheels"]:
             part, est, ci, pred = compared(w)
             rows.append([str(case["index"]), sweep, str(w["wheel"]) + (f" ({part})" if part
                                                                        else ""),
-                         _fmt(est), f"[{_fmt(ci[0])}, {_fmt(ci[1])}]",
+                         _fmt(est), _ci_text(ci, case, by_index.get(case["index"])),
                          _fmt(pred), _fmt(z_score(est, ci, pred), 2),
                          f"{case['realisations']} / {rd['size']}", str(case["unstable"])])
     lines += _table(["case", "sweep", "wheel", "σ_P MC", "95 % CI", "σ_P predicted", "z",
@@ -194,6 +195,16 @@ def _sweep_figures(campaign, cases: list[dict], out: Path, figures) -> list[tupl
     return made
 
 
+def _ci_text(ci, case: dict, spec_case: Case | None) -> str:
+    """The 95 % CI cell: ``[low, high]``, or what stands for it with one stable realisation:
+    ``deterministic (1 realisation)`` on a smooth track (every realisation would be the
+    same), ``none (1 realisation)`` otherwise (it was shown as "[0.0, –]")."""
+    if case.get("realisations") == 1:
+        smooth = spec_case is not None and spec_case.psd is None
+        return f"{'deterministic' if smooth else 'none'} (1 realisation)"
+    return f"[{_fmt(ci[0])}, {_fmt(ci[1])}]"
+
+
 def _case_section(spec_case: Case, case: dict, rd: dict, out: Path, figures) -> list[str]:
     idx = case["index"]
     sweep = ", ".join(f"{k} = {v}" for k, v in case["sweep"].items()) or "no sweep"
@@ -208,7 +219,7 @@ def _case_section(spec_case: Case, case: dict, rd: dict, out: Path, figures) -> 
     for w in case["wheels"]:
         part, est, ci, pred = compared(w)
         rows.append([str(w["wheel"]) + (f" ({part})" if part else ""), _fmt(w["static"]),
-                     _fmt(est), f"[{_fmt(ci[0])}, {_fmt(ci[1])}]", _fmt(pred),
+                     _fmt(est), _ci_text(ci, case, spec_case), _fmt(pred),
                      _fmt(z_score(est, ci, pred), 2),
                      _fmt(100 * w["loss_of_contact_fraction"], 3)])
     lines += _table(["wheel", "P_s", "σ_P MC", "95 % CI", "σ_P predicted", "z",

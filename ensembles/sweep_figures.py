@@ -84,16 +84,24 @@ def _value_text(key: str, value: Any) -> str:
 
 def group_cases(sweeps: list[dict[str, Any]], key: str) -> tuple[list[list[int]], list[str]]:
     """Cases sweeping ``key`` (numeric) grouped by their values of every other swept key:
-    ``(groups of case positions, labels)``; a label names the other keys that vary among
-    those cases (empty when none does)."""
+    ``(groups of case positions, labels)``; a label names the other physical keys that vary
+    among those cases (empty when none does), and the bookkeeping keys too only where two
+    labels would otherwise be the same."""
     sel = [i for i, sw in enumerate(sweeps) if numeric(sw.get(key))]
     others = list(dict.fromkeys(k for i in sel for k in sweeps[i] if k != key))
     shown = [k for k in others if len({repr(sweeps[i].get(k)) for i in sel}) > 1]
     groups: dict[tuple, list[int]] = {}
     for i in sel:
         groups.setdefault(tuple(repr(sweeps[i].get(k)) for k in others), []).append(i)
-    labels = [", ".join(_value_text(k, sweeps[g[0]][k]) for k in shown if k in sweeps[g[0]])
-              for g in groups.values()]
+    def labelled(keys: list[str]) -> list[str]:
+        return [", ".join(_value_text(k, sweeps[g[0]][k]) for k in keys if k in sweeps[g[0]])
+                for g in groups.values()]
+
+    # the physical keys name a series; the bookkeeping ones (run.distance, run.warmup,
+    # ensemble.size, ...) only where the physical ones leave two series alike
+    labels = labelled([k for k in shown if not is_bookkeeping(k)])
+    if len(set(labels)) < len(labels):
+        labels = labelled(shown)
     return list(groups.values()), labels
 
 

@@ -126,3 +126,14 @@ def test_report_of_fe_defect_campaigns(tmp_path, defect, heading):
         assert (tmp_path / "rep" / "wheel_flat_phase.png").stat().st_size > 5000
     else:
         assert "M_T1 = 33.6 kg" in text and "| 40.0 |" in text
+
+
+def test_a_deterministic_case_says_so_in_place_of_a_ci(tmp_path):
+    """A smooth case of one realisation showed a CI of "[0.0, –]"; it says what it is."""
+    text = campaign_text(size=1, chunk=1, distance=300.0, histories=0, name="smooth")
+    text = text.replace('psd = "fra-fryba"\ntrack_class = 4', 'psd = "none"')
+    path = tmp_path / "smooth.zarr"
+    runner.run_campaign(load_campaign(text), out=path, arch="cpu")
+    assert cli.main(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    md = (tmp_path / "r" / "report.md").read_text()
+    assert "deterministic (1 realisation)" in md and "[0.0, –]" not in md

@@ -123,3 +123,24 @@ size = 4
     assert names == ["sweep_irregularity_track_class.png", "sweep_run_speed.png"]
     md = (tmp_path / "r" / "report.md").read_text()
     assert "two-keys: σ_P vs run.speed; one line per track_class" in md
+
+
+def test_series_are_named_by_physical_keys_unless_that_leaves_two_alike():
+    """ch7_impact_factors' 9 series were labelled with run.distance, run.warmup and
+    ensemble.size beside the span, I and class; bookkeeping keys now name a series only
+    where the physical ones leave two the same."""
+    from pathlib import Path
+
+    import ensembles as tr
+    from ensembles.sweep_figures import group_cases
+
+    camp = Path(__file__).resolve().parents[2] / "ensembles" / "campaigns"
+    sweeps = [dict(c.sweep) for c in tr.load_campaign(camp / "ch7_impact_factors.toml").cases]
+    groups, labels = group_cases(sweeps, "run.speed")
+    assert len(labels) == len(set(labels)) == len(groups) == 9
+    assert not any(w in label for label in labels for w in ("distance", "warmup", "size"))
+    assert "span = 10 m, I = 0.014, fra-fryba, class 1" in labels
+    # two series alike in their physical keys keep a bookkeeping key to tell them apart
+    sweeps = [{"run.speed": v, "run.distance": d} for v in (10.0, 20.0) for d in (50.0, 80.0)]
+    _, labels = group_cases(sweeps, "run.speed")
+    assert labels == ["distance = 50 m", "distance = 80 m"]
