@@ -116,6 +116,9 @@ def write_report(path: str | Path, out: str | Path, *, unverified: bool = False)
         warnings.warn(f"store {str(path)!r} is UNVERIFIED: it has no digests over its small "
                       "arrays and attributes, so edits or damage cannot be found; the report "
                       "says so at the top", stacklevel=2)
+    if (out / "report.md").exists():
+        warnings.warn(f"report: {str(out / 'report.md')!r} exists and is overwritten, with "
+                      "its figures (pass --out for another folder)", stacklevel=2)
     out.mkdir(parents=True, exist_ok=True)
     campaign = store.campaign_of(path)
     attrs = store.attributes(path)  # the attributes the digests were checked over

@@ -137,3 +137,13 @@ def test_a_deterministic_case_says_so_in_place_of_a_ci(tmp_path):
     assert cli.main(["report", str(path), "--out", str(tmp_path / "r")]) == 0
     md = (tmp_path / "r" / "report.md").read_text()
     assert "deterministic (1 realisation)" in md and "[0.0, –]" not in md
+
+
+def test_a_second_report_into_the_same_folder_says_it_overwrites(tmp_path, small_store,
+                                                                  capsys):
+    path, _ = small_store
+    assert cli.main(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    capsys.readouterr()
+    assert cli.main(["report", str(path), "--out", str(tmp_path / "r")]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "exists and is overwritten" in err[0], err
