@@ -306,7 +306,7 @@ def create(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: int
         "campaign_dir": str(getattr(campaign, "base", "") or ""),
         "measured_files": json.dumps(_measured_files(campaign)),
     })
-    final, path = path, path.with_name(f".{path.name}.creating-{uuid.uuid4().hex[:8]}")
+    final, path = path, path.with_name(f"{creating_prefix(path)}{uuid.uuid4().hex[:8]}")
     ctx = _quiet()
     try:
         ds.to_zarr(literal(path), mode="w-", zarr_format=3, consolidated=False)
@@ -362,6 +362,27 @@ def json_attr(attrs: Mapping[str, Any], name: str, default: Any, path: str | Pat
                          f"{kind.__name__} this version writes (edited or damaged); run "
                          "into a new --out")
     return value
+
+
+NAME_MAX = 255
+"""Longest file name [bytes] most file systems allow."""
+
+
+def creating_prefix(path: Path) -> str:
+    """The name prefix of the folder a new store is built in before it is renamed to
+    ``path`` (``.NAME.creating-``, then 8 hex digits); for a name too long to take 19 more
+    bytes (a 245-character store name failed on it), the name cut short with 8 hex digits
+    of its SHA-256, so the prefix stays the store's own."""
+    prefix = f".{path.name}.creating-"
+    if len(os.fsencode(prefix)) + 8 <= NAME_MAX:
+        return prefix
+    digest = hashlib.sha256(os.fsencode(path.name)).hexdigest()[:8]
+    return f".{os.fsdecode(os.fsencode(path.name)[:200])}~{digest}.creating-"
+
+
+def glob_literal(text: str) -> str:
+    """``text`` with the ``glob`` wildcards escaped."""
+    return re.sub(r"([*?\[])", r"[\1]", text)
 
 
 def _json_int(v) -> int:
@@ -456,7 +477,7 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
     resumed store does not belong to this campaign (:func:`check_resumable`).
     """
     path = Path(path)
-    leftovers = sorted(path.parent.glob(f".{path.name}.creating-*"))
+    leftovers = sorted(path.parent.glob(f"{glob_literal(creating_prefix(path))}*"))
     if leftovers:
         warnings.warn(f"{len(leftovers)} unfinished store creation(s) beside {str(path)!r} "
                       f"(e.g. {str(leftovers[0])!r}) left by a run killed while creating "

@@ -819,3 +819,18 @@ def test_a_train_within_the_dof_budget_is_predicted(tmp_path, capsys):
 
     assert cli.main(["predict", str(_long_train(tmp_path, VEHICLE_DOF_BUDGET // 40))]) == 0
     assert not (tmp_path / "s.zarr").exists()
+
+
+@pytest.mark.filterwarnings("ignore:case .* recording window:UserWarning")
+@pytest.mark.parametrize("name", ["s" * 240 + ".zarr", "odd[1]*?.zarr"])
+def test_long_and_wildcard_store_names_run_and_find_their_leftovers(tmp_path, capsys, name):
+    """A 245-character store name failed on its temporary name (19 bytes longer); a name
+    with glob wildcards is matched literally when leftovers are looked for."""
+    from ensembles.store import creating_prefix
+
+    out = tmp_path / name
+    (tmp_path / f"{creating_prefix(out)}0badc0de").mkdir()
+    assert cli.main(["run", _campaign_file(tmp_path, SMALL), "--out", str(out),
+                     "--arch", "cpu"]) == 0
+    assert (out / "zarr.json").is_file()
+    assert "unfinished store creation" in capsys.readouterr().err
