@@ -29,6 +29,13 @@ Chapter 5 campaign, 1.5e10, which takes about 20 h on 2 cores with explicit RK4)
 CHUNK_MEMORY_BUDGET = 8 * 2**30
 """Largest estimated memory [bytes] of one chunk of realisations in flight (a third of the
 project's 24 GiB machines)."""
+STORE_CHUNK_BUDGET = 20_000
+"""Most store chunks a campaign may write (each is a handful of files and a digest, written
+whole): ``--size 1e6`` of quickstart meant 125 000 chunks, about 1.75 million files over
+3.5 h for 1.5 s of compute. The shipped campaigns write at most 44 at their own sizes,
+1800 for ch6_dipped_joint at 100 realisations per case (store chunk 1)."""
+FILES_PER_CHUNK = 14
+"""Files a store chunk writes, about (its per-realisation arrays' chunk files)."""
 STATE_COPIES = 12
 """Per-realisation state vectors held during a chunk (y, v, a_prev, RK4 stages, packs)."""
 
@@ -102,6 +109,17 @@ def check_budget(campaign, plans: dict, size: int | None = None) -> None:
                               "chunk (profile grid, state, kept histories); lower "
                               "ensemble.chunk, record.histories or run.distance, or pass "
                               "--allow-large")
+    from .store import store_chunk
+
+    chunk = store_chunk(campaign)
+    chunks = sum(math.ceil((case.ensemble.size if size is None else int(size)) / chunk)
+                 for case in campaign.cases)
+    if chunks > STORE_CHUNK_BUDGET:
+        raise BudgetError("ensemble.size", size if size is not None else "campaign",
+                          f"at most {STORE_CHUNK_BUDGET} store chunks per campaign: this one "
+                          f"writes {chunks} ({chunk} realisations each, the smallest "
+                          f"ensemble.chunk; about {chunks * FILES_PER_CHUNK:.3g} files); "
+                          "raise ensemble.chunk, lower ensemble.size, or pass --allow-large")
     if total > STEP_BUDGET:
         raise BudgetError("ensemble.size", size if size is not None else "campaign",
                           f"at most {STEP_BUDGET:.0e} realisation-steps per campaign: this "

@@ -834,3 +834,12 @@ def test_long_and_wildcard_store_names_run_and_find_their_leftovers(tmp_path, ca
                      "--arch", "cpu"]) == 0
     assert (out / "zarr.json").is_file()
     assert "unfinished store creation" in capsys.readouterr().err
+
+
+def test_a_run_of_too_many_store_chunks_is_refused_with_the_count(tmp_path, capsys):
+    """``--size 1000000`` in chunks of 8 meant 125 000 store chunks (1.75 million files)."""
+    text = QUICKSTART.replace("chunk = 256", "chunk = 8")
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, text), "--size",
+                                "1000000", "--out", str(tmp_path / "s.zarr")])
+    assert "writes 125000 (8 realisations each" in line and "--allow-large" in line
+    assert not (tmp_path / "s.zarr").exists()
