@@ -114,18 +114,18 @@ def check_budget(campaign, plans: dict, size: int | None = None) -> None:
     chunk = store_chunk(campaign)
     chunks = sum(math.ceil((case.ensemble.size if size is None else int(size)) / chunk)
                  for case in campaign.cases)
+    over = None
     if chunks > STORE_CHUNK_BUDGET:
-        raise BudgetError("ensemble.size", size if size is not None else "campaign",
-                          f"at most {STORE_CHUNK_BUDGET} store chunks per campaign: this one "
-                          f"writes {chunks} ({chunk} realisations each, the smallest "
-                          f"ensemble.chunk; about {chunks * FILES_PER_CHUNK:.3g} files); "
-                          "raise ensemble.chunk, lower ensemble.size, or pass --allow-large")
-    if total > STEP_BUDGET:
-        raise BudgetError("ensemble.size", size if size is not None else "campaign",
-                          f"at most {STEP_BUDGET:.0e} realisation-steps per campaign: this "
-                          f"one asks for {total:.3g} (realisations x steps; the step is "
-                          f"{_dt_hint(plans)}); lower ensemble.size, run.distance "
-                          "or a user run.dt, or pass --allow-large")
+        over = (f"at most {STORE_CHUNK_BUDGET} store chunks per campaign: this one writes "
+                f"{chunks} ({chunk} realisations each, the smallest ensemble.chunk; about "
+                f"{chunks * FILES_PER_CHUNK:.3g} files); raise ensemble.chunk, lower "
+                "ensemble.size, or pass --allow-large")
+    elif total > STEP_BUDGET:
+        over = (f"at most {STEP_BUDGET:.0e} realisation-steps per campaign: this one asks "
+                f"for {total:.3g} (realisations x steps; the step is {_dt_hint(plans)}); "
+                "lower ensemble.size, run.distance or a user run.dt, or pass --allow-large")
+    if over is not None:
+        raise BudgetError("ensemble.size", size if size is not None else "campaign", over)
 
 
 def _dt_hint(plans: dict) -> str:
