@@ -770,6 +770,7 @@ def check_integrity(path: str | Path, *, unverified: bool = False) -> bool:
     check_campaign_text(path)
     check_store_digest(path)
     check_structure(path)
+    check_campaign_describes_results(path)
     ok = verified(path)
     if not ok and not unverified:
         raise StoreError(f"store {str(path)!r} is unverified: it has no digests over its "
@@ -787,6 +788,28 @@ def check_integrity(path: str | Path, *, unverified: bool = False) -> bool:
                          f"{k * chunk}-{(k + 1) * chunk - 1}) is damaged{more}: {why}; "
                          "`taichi-rail run CAMPAIGN --out STORE --resume` recomputes it")
     return ok
+
+
+def check_campaign_describes_results(path: str | Path) -> None:
+    """Raise :class:`StoreError` unless the stored campaign text gives every case the
+    wheels and static loads [N] the store holds (to 1e-9 relative): without digests nothing
+    else ties the text to the numbers, and a text naming another vehicle (with a matching
+    SHA-256) drew the report's labels and predictions for a train that was not run."""
+    from taichi_rail.system import assemble_vehicle_part
+
+    path = Path(path)
+    group = _open_group(path, "r")
+    campaign = campaign_of(path)
+    stored = _read_array(group, "static", path)
+    for pos, case in enumerate(campaign.cases):
+        loads = np.asarray(assemble_vehicle_part(case.system)[2], dtype=float)
+        row = stored[pos][np.isfinite(stored[pos])] if pos < stored.shape[0] else np.zeros(0)
+        if row.shape != loads.shape or not np.allclose(row, loads, rtol=1e-9, atol=0.0):
+            raise StoreError(f"store {str(path)!r}: its campaign text gives case "
+                             f"{case.index} {loads.size} wheel(s) with static loads "
+                             f"{np.round(loads[:4], 1).tolist()} N, the store holds "
+                             f"{row.size} with {np.round(row[:4], 1).tolist()} N (edited or "
+                             "damaged); run into a new --out")
 
 
 REQUIRED = ("size", "static", "dt", "speed", "steps", "unstable", "history_force",

@@ -425,3 +425,20 @@ def test_a_non_json_attribute_of_an_unverified_store_is_one_line(name, value, re
     # the unverified store's warning, then the one error line
     assert [line.split(":")[1] for line in lines] == [" warning", " error"], lines
     assert f"attribute {name!r} is not the JSON" in lines[1], lines
+
+
+def test_an_unverified_store_whose_campaign_names_another_vehicle_is_refused(
+        reference, tmp_path, capsys):
+    """With the digests gone and campaign_text rewritten to another vehicle (its SHA-256
+    matching), the report drew another train's labels and predictions (an IndexError where
+    the wheel counts differ); the text must give every case the stored wheels and loads."""
+    path = _copy(reference, tmp_path)
+    _strip_digests(path, False)
+    text = TEXT.replace('preset = "flat-wagon"', 'preset = "class-181"')
+    _group(path).update_attributes({"campaign_text": text, "campaign_sha256": store.sha256(text)})
+    _consolidate(path)
+    capsys.readouterr()
+    code = cli.main(["report", str(path), "--out", str(tmp_path / "rep"), "--unverified"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and "its campaign text gives case 0 4 wheel(s)" in err[-1], err
+    assert "the store holds 2" in err[-1]
