@@ -81,17 +81,18 @@ def load_campaign(source: CampaignLike) -> Campaign:
 
 
 def predict_result(campaign: CampaignLike, figures: str | os.PathLike | None = None, *,
-                   allow_large: bool = False) -> dict:
+                   allow_large: bool = False, progress: bool = False) -> dict:
     """The ``taichi-rail predict --json`` result of ``campaign`` (docs/campaign.md): per case
     ``index``, ``sweep`` and per wheel ``static`` [N] and ``predicted`` (the linearised-Hertz
     frequency-domain statistics); with ``figures``, FRF, PSD and sweep PNGs are written
     into that folder and listed under ``figures``. ``allow_large``: predict a train beyond
-    the vehicle-DOF budget (docs/campaign.md, "Ranges and the resource budget")."""
+    the vehicle-DOF budget (docs/campaign.md, "Ranges and the resource budget");
+    ``progress``: a bar of the cases on stderr."""
     from .prediction import predict_campaign
 
     return predict_campaign(load_campaign(campaign),
                             Path(figures) if figures is not None else None,
-                            allow_large=allow_large)
+                            allow_large=allow_large, progress=bool(checked_progress(progress)))
 
 
 def predict(campaign: CampaignLike, figures: str | os.PathLike | None = None) -> xr.Dataset:

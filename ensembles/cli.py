@@ -58,7 +58,8 @@ def cmd_predict(args) -> int:
     from .prediction import format_prediction
 
     result = predict_result(load_campaign(Path(args.campaign)), args.out,
-                            allow_large=args.allow_large)
+                            allow_large=args.allow_large,
+                            progress=sys.stderr.isatty() and not args.json)
     _say(_dump(result) if args.json else format_prediction(result))
     return 0
 

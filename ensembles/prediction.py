@@ -160,14 +160,20 @@ def case_json(case: Case, prediction: Prediction | None) -> dict:
 
 
 def predict_campaign(campaign: Campaign, out: Path | None = None, *,
-                     allow_large: bool = False) -> dict:
+                     allow_large: bool = False, progress: bool = False) -> dict:
     """Predict every case; with ``out``, write FRF and PSD figures per case and, for every
     swept key, sigma_P against its values (cases differing from case 0 in that key only).
     A train beyond :data:`ensembles.budget.VEHICLE_DOF_BUDGET` is refused unless
-    ``allow_large``."""
+    ``allow_large``; ``progress``: a bar of the cases predicted on stderr (1000 cases took
+    57 s without a sign of life)."""
     if not allow_large:
         check_model_size(campaign)
-    predictions = [predict_case(c) for c in campaign.cases]
+    cases = campaign.cases
+    if progress:
+        from tqdm import tqdm
+
+        cases = tqdm(cases, desc="predict", unit="case", leave=False)
+    predictions = [predict_case(c) for c in cases]
     result = {"campaign": campaign.name,
               "cases": [case_json(c, p) for c, p in zip(campaign.cases, predictions, strict=True)]}
     if out is not None:

@@ -181,3 +181,10 @@ def test_run_arguments_are_checked_like_the_command_lines(monkeypatch):
                     ({"progress": "yes"}, "progress")]:
         with pytest.raises(ValueError, match=f"^{key} = "):
             tr.run_result(_small_campaign(), **kw)
+
+
+def test_predict_shows_its_progress_over_the_cases_when_asked(capsys):
+    """1000 cases took 57 s to predict without a sign of life: a bar of the cases."""
+    res = tr.predict_result(_small_campaign(), progress=True)
+    assert "predict" in capsys.readouterr().err
+    assert res == tr.predict_result(_small_campaign())  # the numbers do not depend on it
