@@ -177,6 +177,11 @@ def _init_taichi(arch: str, threads: int | None, precision: str = "f64") -> Back
     vulkan = None
     if family == "vulkan":
         vulkan = _vulkan_device(arch, needs_f64=precision == "f64")
+    if family == "cuda" and not devices.cuda_available():
+        # before Taichi starts: on a machine without CUDA it prints two C++ warnings
+        # ("libcuda.so lib not found", "falling back to CPU") and then starts on the CPU
+        raise BackendError(f"arch = {arch!r} was asked for, and this machine shows no CUDA "
+                           "device (nvidia-smi is not found): use --arch cpu or auto")
     os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
     import taichi as ti
 

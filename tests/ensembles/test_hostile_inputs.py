@@ -397,9 +397,9 @@ def test_a_scheduler_that_is_not_there_is_refused_at_once(tmp_path, capsys, monk
 
 
 def test_cuda_without_a_gpu_is_one_line(tmp_path):
-    """In a fresh process (this one already runs Taichi on the CPU): one error line of ours
-    (Taichi prints its own log lines before it), exit 2, no store; on a machine with a GPU
-    the run simply succeeds."""
+    """In a fresh process (this one already runs Taichi on the CPU): exit 2, no store; on a
+    machine without nvidia-smi only our line (Taichi printed two C++ warnings before it
+    when it was started); on a machine with a GPU the run simply succeeds."""
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     proc = subprocess.run([sys.executable, "-m", "ensembles.cli", "run",
                            _campaign_file(tmp_path, SMALL), "--arch", "cuda", "--out",
@@ -410,6 +410,10 @@ def test_cuda_without_a_gpu_is_one_line(tmp_path):
     ours = [ln for ln in proc.stderr.splitlines() if ln.startswith("taichi-rail: error:")]
     assert proc.returncode == 2 and len(ours) == 1 and "cuda" in ours[0]
     assert "Traceback" not in proc.stderr and not (tmp_path / "s.zarr").exists()
+    from taichi_rail import devices
+
+    if not devices.cuda_available():
+        assert proc.stderr.strip().splitlines() == ours
 
 
 MOVING_FORCES = """[campaign]
