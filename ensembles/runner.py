@@ -159,7 +159,13 @@ def run_campaign(campaign, *, out: str | Path | None = None, arch: str = "auto",
     last_chunk = {pos: k for pos, k, _ in todo}
 
     def finished(pos: int, k: int, res: CaseResult) -> None:
-        store.write_chunk(path, pos, k, chunk, res)
+        try:
+            store.write_chunk(path, pos, k, chunk, res)
+        except OSError as exc:
+            if exc.filename is not None:
+                raise
+            # Zarr's writes report a full disk without the file: name the store
+            raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
         tracker.chunk_done(pos, res.unstable.size)
 
     try:

@@ -847,3 +847,20 @@ def test_a_run_of_too_many_store_chunks_is_refused_with_the_count(tmp_path, caps
                                 "1000000", "--out", str(tmp_path / "s.zarr")])
     assert "writes 125000 (8 realisations each" in line and "--allow-large" in line
     assert not (tmp_path / "s.zarr").exists()
+
+
+@pytest.mark.filterwarnings("ignore:case .* recording window:UserWarning")
+def test_a_full_disk_names_the_store(tmp_path, capsys, monkeypatch):
+    """Zarr reports ENOSPC without a file name; the line names the store."""
+    import errno
+
+    from ensembles import store
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(store, "write_chunk", full)
+    out = tmp_path / "full.zarr"
+    line = _error_line(capsys, ["run", _campaign_file(tmp_path, SMALL), "--out", str(out),
+                                "--arch", "cpu"])
+    assert str(out) in line and "No space left on device" in line
