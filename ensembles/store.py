@@ -73,6 +73,7 @@ resume or a report when one changed), and ``chunk_arrays``, ``store_arrays``,
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -493,19 +494,42 @@ def prepare(path: str | Path, campaign, layouts: Sequence[CaseLayout], chunk: in
             warnings.warn(f"store {str(path)!r}: chunk {k} of case {case_pos} is damaged "
                           f"({why}): recomputing it", stacklevel=2)
             group["chunks/done"][case_pos, k] = 0
-        runs = json_attr(group.attrs, "runs", [], path, list)
-        new = {"runs": json.dumps(runs + [_run_entry("resume", provenance)])}
-        if digest_format(group) >= DIGEST_FORMAT:
-            # the run log and its digest in one write of the group's metadata (one key,
-            # renamed into place): a kill leaves both old or both new
-            digests = json_attr(group.attrs, "store_digest", {}, path)
-            digests["attrs/runs"] = _item_digest("attrs/runs", new["runs"])
-            new["store_digest"] = json.dumps(digests)
-        group.update_attributes(new)
-        _consolidate(path)
+        with _locked(path):  # two resumes at once each kept one entry of the other's log
+            group = _open_group(path, "r+")  # as the last resume left it
+            runs = json_attr(group.attrs, "runs", [], path, list)
+            new = {"runs": json.dumps(runs + [_run_entry("resume", provenance)])}
+            if digest_format(group) >= DIGEST_FORMAT:
+                # the run log and its digest in one write of the group's metadata (one
+                # key, renamed into place): a kill leaves both old or both new
+                digests = json_attr(group.attrs, "store_digest", {}, path)
+                digests["attrs/runs"] = _item_digest("attrs/runs", new["runs"])
+                new["store_digest"] = json.dumps(digests)
+            group.update_attributes(new)
+            _consolidate(path)
     else:
         create(path, campaign, layouts, chunk, provenance)
     return done_flags(path)
+
+
+LOCK_NAME = "resume.lock"
+"""The file in a store that a resume holds locked (``fcntl.flock``) while it adds its entry
+to the run log: read, append and write are one step for concurrent resumes."""
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    """Hold the store's :data:`LOCK_NAME` exclusively (where ``fcntl`` exists)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock (documented)
+        yield
+        return
+    with open(path / LOCK_NAME, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def _consolidate(path: Path) -> None:

@@ -442,3 +442,31 @@ def test_an_unverified_store_whose_campaign_names_another_vehicle_is_refused(
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and "its campaign text gives case 0 4 wheel(s)" in err[-1], err
     assert "the store holds 2" in err[-1]
+
+
+def test_concurrent_resumes_each_record_their_entry(reference, tmp_path, monkeypatch):
+    """Two resumes at once each read the run log, appended and wrote it: one entry was
+    lost. The resume's read-append-write holds the store's lock."""
+    import threading
+    import time
+
+    path = _copy(reference, tmp_path)
+    original = store._run_entry
+
+    def slow_entry(kind, provenance):
+        time.sleep(0.5)  # inside the read-append-write: the other resume waits
+        return original(kind, provenance)
+
+    monkeypatch.setattr(store, "_run_entry", slow_entry)
+    campaign = load_campaign(TEXT)
+    layouts = [runner.case_layout(c, None, predict=False) for c in campaign.cases]
+    threads = [threading.Thread(target=store.prepare, args=(path, campaign, layouts, 8),
+                                kwargs={"resume": True, "provenance": {"arch": "cpu"}})
+               for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    runs = json.loads(_group(path).attrs["runs"])
+    assert [r["kind"] for r in runs] == ["create", "resume", "resume"]
+    store.check_store_digest(path)  # the log and its digest still agree
