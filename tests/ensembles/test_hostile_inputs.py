@@ -4,8 +4,10 @@ store, never a traceback. (Store damage behind done flags: test_store_integrity.
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -864,3 +866,24 @@ def test_a_full_disk_names_the_store(tmp_path, capsys, monkeypatch):
     line = _error_line(capsys, ["run", _campaign_file(tmp_path, SMALL), "--out", str(out),
                                 "--arch", "cpu"])
     assert str(out) in line and "No space left on device" in line
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGINT") or os.name != "posix", reason="POSIX signals")
+def test_a_real_ctrl_c_during_a_run_is_one_line_and_exit_130(tmp_path):
+    """SIGINT while the kernel runs: one line, exit 130, and the store resumes (a 30-line
+    traceback before, in 20 of 21 tries)."""
+    campaign = _campaign_file(tmp_path, QUICKSTART)
+    out = tmp_path / "q.zarr"
+    proc = subprocess.Popen([sys.executable, "-m", "ensembles.cli", "run", campaign, "--out",
+                             str(out), "--arch", "cpu"], cwd=ROOT, stderr=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "chunks").exists() and time.monotonic() < deadline:  # store created
+        time.sleep(0.2)
+    time.sleep(1.0)  # inside the first chunk's kernel launches
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    lines = [ln for ln in err.strip().splitlines() if not ln.startswith("[Taichi]")]
+    assert proc.returncode == 130, err
+    assert lines[-1] == "taichi-rail: interrupted (a run continues with --resume)", err
+    assert "Traceback" not in err
