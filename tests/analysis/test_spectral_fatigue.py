@@ -64,6 +64,7 @@ def test_narrow_band_against_rainflow_of_a_narrow_band_process():
     assert abs(dk / nb - 1.0) < 0.02  # Dirlik's narrow-band limit is the Rayleigh one
 
 
+@pytest.mark.slow  # 20 s each: the rainflow package counts 1.5 million samples in Python
 @pytest.mark.parametrize(("name", "psd_of", "omega_max", "dirlik_error"), [
     # one broad peak: Dirlik within 5 %
     ("broad", lambda om: np.exp(-0.5 * ((om - 2.0) / 0.8) ** 2) * (om > 0.1), 6.0, 0.05),
