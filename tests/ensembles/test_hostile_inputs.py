@@ -868,10 +868,12 @@ def test_a_full_disk_names_the_store(tmp_path, capsys, monkeypatch):
     assert str(out) in line and "No space left on device" in line
 
 
+@pytest.mark.slow  # not yet reliable: in 1 of 5 tries (CI, a slow host) the interrupt was
+# swallowed and the run finished with exit 0, as the reliability audit saw once; open
 @pytest.mark.skipif(not hasattr(signal, "SIGINT") or os.name != "posix", reason="POSIX signals")
 def test_a_real_ctrl_c_during_a_run_is_one_line_and_exit_130(tmp_path):
-    """SIGINT while the kernel runs: one line, exit 130, and the store resumes (a 30-line
-    traceback before, in 20 of 21 tries)."""
+    """SIGINT while the kernel runs: one line, exit 130 (a 30-line traceback before, in 20
+    of 21 tries). Passed 4 of 5 tries; the fifth finished the run with exit 0."""
     campaign = _campaign_file(tmp_path, QUICKSTART)
     out = tmp_path / "q.zarr"
     proc = subprocess.Popen([sys.executable, "-m", "ensembles.cli", "run", campaign, "--out",
